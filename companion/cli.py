@@ -1,0 +1,92 @@
+"""``companion``: fly the HGDO-NN-AFSMC (or a baseline) over MAVLink; inspect recordings."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from pathlib import Path
+
+__all__ = ["main", "build_parser"]
+
+
+def _add_fly(sub) -> None:
+    p = sub.add_parser("fly", help="fly one flight over MAVLink (starts the bundled SITL unless --connect)",
+                       formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p.add_argument("--scenario", default="paper", help="paper, delivery, or a path to a scenario TOML")
+    p.add_argument("--controller", default=None,
+                   help="hgdo-nn-afsmc, hgdo-nn-afsmc-literal, hgdo-nn-afsmc-spread, rfbl, nftsmc "
+                        "(default: the scenario's)")
+    p.add_argument("--mode", choices=("actuator", "attitude"), default=None,
+                   help="actuator: full controller, SET_ACTUATOR_CONTROL_TARGET; attitude: position loop, "
+                        "SET_ATTITUDE_TARGET (default: the scenario's)")
+    p.add_argument("--duration", type=float, default=None, metavar="S",
+                   help="flight length in s of FC time (default: the trajectory's)")
+    p.add_argument("--connect", default=None, metavar="URL",
+                   help="pymavlink connection string of an autopilot to fly (default: start the bundled SITL)")
+    clock = p.add_mutually_exclusive_group()
+    clock.add_argument("--lockstep", dest="lockstep", action="store_true", help="bundled SITL in lockstep (default)")
+    clock.add_argument("--realtime", dest="lockstep", action="store_false", help="bundled SITL in real time")
+    p.set_defaults(lockstep=True)
+    p.add_argument("--seed", type=int, default=None, help="seed (default: the scenario's run.seed)")
+    p.add_argument("--json", dest="json_path", default=None, metavar="PATH", help="write the result as JSON")
+    p.add_argument("--log", dest="log_path", default=None, metavar="PATH",
+                   help="MCAP path (default: logs/<UTC>-<scenario>-<controller>.mcap); 'none' disables")
+    p.add_argument("--quiet", action="store_true", help="no progress line")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="companion", description=__doc__)
+    sub = ap.add_subparsers(dest="command", required=True)
+    _add_fly(sub)
+    return ap
+
+
+def _write_json_atomic(path: str, data: dict) -> None:
+    tmp = f"{path}.tmp{os.getpid()}"
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    with open(tmp, "w") as f:
+        json.dump(data, f, indent=2)
+    os.replace(tmp, path)
+
+
+def _fly(args) -> int:
+    from companion.errors import CompanionError
+    from companion.flight import FlightOptions, fly
+    from companion.metrics import format_table
+    from mavlink_defs.config import ConfigError
+
+    log_path = None if args.log_path is None else ("" if args.log_path.lower() == "none" else args.log_path)
+    opts = FlightOptions(scenario=args.scenario, controller=args.controller, mode=args.mode,
+                         duration=args.duration, connect=args.connect, lockstep=args.lockstep,
+                         seed=args.seed, json_path=args.json_path, log_path=log_path,
+                         progress=not args.quiet)
+    try:
+        res = fly(opts)
+    except (CompanionError, ConfigError, ValueError) as e:
+        print(f"companion: {e}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("companion: interrupted", file=sys.stderr)
+        return 130
+    print(f"{res.scenario} / {res.controller} / {res.mode}: "
+          f"{'completed' if res.completed else 'NOT completed'}, {res.sim_s:.1f} s flown in {res.wall_s:.1f} s "
+          f"(×{res.sim_s / max(res.wall_s, 1e-9):.1f} real time)")
+    print(format_table(res.metrics, res.steady, res.extra.get("spiral")))
+    if res.log:
+        print(f"recording: {res.log}")
+    if args.json_path:
+        _write_json_atomic(args.json_path, res.to_json())
+    return 0 if res.completed else 1
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    if args.command == "fly":
+        return _fly(args)
+    return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

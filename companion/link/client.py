@@ -1,0 +1,197 @@
+"""MavlinkClient: the companion's side of the link (glue).
+
+Connects to any pymavlink connection string as an onboard computer (sysid 1, compid
+MAV_COMP_ID_ONBOARD_COMPUTER, MAV_TYPE_ONBOARD_CONTROLLER heartbeat at 1 Hz), tracks the
+autopilot's heartbeat, and sends commands with retry and ACK matching. Every datagram in
+and out is handed byte-exact to ``tap(direction, bytes)`` for the recorder.
+"""
+
+from __future__ import annotations
+
+import collections
+import select
+import time
+
+from companion.errors import CommandFailed, CommandTimeout, HeartbeatLost, NoHeartbeat
+from mavlink_defs.mav import connect, mav
+
+__all__ = ["MavlinkClient", "PendingCommand", "command_name", "result_name"]
+
+HEARTBEAT_LOSS_S = 3.0
+
+
+def command_name(cmd: int) -> str:
+    e = mav.enums["MAV_CMD"].get(cmd)
+    return e.name if e is not None else f"MAV_CMD {cmd}"
+
+
+def result_name(res: int) -> str:
+    e = mav.enums["MAV_RESULT"].get(res)
+    return e.name if e is not None else f"MAV_RESULT {res}"
+
+
+class PendingCommand:
+    __slots__ = ("cmd", "params", "sent_at", "attempts", "result", "text")
+
+    def __init__(self, cmd: int, params: tuple) -> None:
+        self.cmd, self.params = cmd, params
+        self.sent_at = 0.0
+        self.attempts = 0
+        self.result: int | None = None
+        self.text: str | None = None
+
+
+class MavlinkClient:
+    """Non-blocking MAVLink client; ``poll()`` returns new messages, commands are tracked."""
+
+    def __init__(self, url: str, *, sysid: int = 1, compid: int = mav.MAV_COMP_ID_ONBOARD_COMPUTER,
+                 target=(1, 1), tap=None, ack_timeout_s: float = 0.5, retries: int = 3) -> None:
+        self.url = url
+        self.conn = connect(url, source_system=sysid, source_component=compid)
+        self.mav = self.conn.mav
+        self.fd = self.conn.fd
+        self.target = target
+        self.tap = tap
+        self.ack_timeout_s = ack_timeout_s
+        self.retries = retries
+        self.last_hb_wall: float | None = None
+        self.autopilot_hb = None
+        self.pending: dict[int, PendingCommand] = {}
+        self.statustext: collections.deque[str] = collections.deque(maxlen=50)
+        self._next_own_hb = 0.0
+        self.rx_frames = 0
+        self.tx_frames = 0
+        self.rejected: collections.Counter[str] = collections.Counter()
+        self.log_time_ns = 0   # set by the flight loop: FC time of the current state (lockstep clock)
+
+    # -- I/O -------------------------------------------------------------------------------
+    def send(self, msg) -> None:
+        buf = msg.pack(self.mav)
+        self.mav.seq = (self.mav.seq + 1) % 256
+        self.conn.write(buf)
+        self.tx_frames += 1
+        if self.tap is not None:
+            self.tap("companion.tx", bytes(buf))
+
+    def wait_readable(self, timeout_s: float) -> bool:
+        r, _, _ = select.select([self.fd], [], [], max(0.0, timeout_s))
+        return bool(r)
+
+    def poll(self) -> list:
+        out = []
+        conn, parser = self.conn, self.mav
+        while True:
+            try:
+                data = conn.recv()
+            except OSError:
+                self.rejected["socket_error"] += 1
+                break
+            if not data:
+                break
+            if isinstance(data, str):
+                data = data.encode("latin-1")
+            self.rx_frames += 1
+            if self.tap is not None:
+                self.tap("companion.rx", data)
+            try:
+                msgs = parser.parse_buffer(data) or []
+            except Exception:
+                self.rejected["parse_error"] += 1
+                parser.buf = bytearray()
+                parser.buf_index = 0
+                continue
+            for m in msgs:
+                t = m.get_type()
+                if t == "BAD_DATA" or t.startswith("UNKNOWN"):
+                    self.rejected[t.lower()] += 1
+                    continue
+                if m.get_srcSystem() != self.target[0]:
+                    self.rejected["other_system"] += 1
+                    continue
+                mid = m.get_msgId()
+                if mid == mav.MAVLINK_MSG_ID_HEARTBEAT and m.get_srcComponent() == self.target[1]:
+                    self.last_hb_wall = time.monotonic()
+                    self.autopilot_hb = m
+                elif mid == mav.MAVLINK_MSG_ID_COMMAND_ACK:
+                    p = self.pending.get(m.command)
+                    if p is not None and m.result != mav.MAV_RESULT_IN_PROGRESS:
+                        p.result = m.result
+                elif mid == mav.MAVLINK_MSG_ID_STATUSTEXT:
+                    txt = m.text if isinstance(m.text, str) else m.text.decode(errors="replace")
+                    self.statustext.append(txt.rstrip("\x00"))
+                out.append(m)
+        return out
+
+    # -- heartbeat -------------------------------------------------------------------------
+    def heartbeat_tick(self) -> None:
+        """Send our 1 Hz heartbeat when due; raise HeartbeatLost after 3 s of autopilot silence."""
+        now = time.monotonic()
+        if now >= self._next_own_hb:
+            self._next_own_hb = now + 1.0
+            self.send(mav.MAVLink_heartbeat_message(mav.MAV_TYPE_ONBOARD_CONTROLLER, mav.MAV_AUTOPILOT_INVALID,
+                                                    0, 0, mav.MAV_STATE_ACTIVE, 3))
+        if self.last_hb_wall is not None and now - self.last_hb_wall > HEARTBEAT_LOSS_S:
+            raise HeartbeatLost(now - self.last_hb_wall)
+
+    def wait_heartbeat(self, timeout_s: float = 10.0) -> None:
+        deadline = time.monotonic() + timeout_s
+        while self.autopilot_hb is None:
+            self.heartbeat_tick()
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                raise NoHeartbeat(self.url, timeout_s)
+            if self.wait_readable(min(remaining, 0.2)):
+                self.poll()
+
+    # -- commands --------------------------------------------------------------------------
+    def command(self, cmd: int, *params: float) -> PendingCommand:
+        """Send COMMAND_LONG now and track it; retried by ``service_commands``."""
+        p7 = tuple(float(x) for x in params) + (0.0,) * (7 - len(params))
+        pc = PendingCommand(cmd, p7)
+        self.pending[cmd] = pc
+        self._send_command(pc)
+        return pc
+
+    def _send_command(self, pc: PendingCommand) -> None:
+        pc.attempts += 1
+        pc.sent_at = time.monotonic()
+        self.send(mav.MAVLink_command_long_message(self.target[0], self.target[1], pc.cmd,
+                                                   pc.attempts - 1, *pc.params))
+
+    def service_commands(self) -> None:
+        """Retry commands whose ACK is late; raise CommandTimeout when retries are used up."""
+        now = time.monotonic()
+        for pc in list(self.pending.values()):
+            if pc.result is None and now - pc.sent_at > self.ack_timeout_s:
+                if pc.attempts > self.retries:
+                    del self.pending[pc.cmd]
+                    raise CommandTimeout(command_name(pc.cmd), pc.attempts, self.ack_timeout_s)
+                self._send_command(pc)
+
+    def take_result(self, pc: PendingCommand, *, must_accept: bool = True) -> int | None:
+        """The command's result once ACKed (and forget it); CommandFailed when refused."""
+        if pc.result is None:
+            return None
+        self.pending.pop(pc.cmd, None)
+        if must_accept and pc.result != mav.MAV_RESULT_ACCEPTED:
+            text = self.statustext[-1] if self.statustext else None
+            raise CommandFailed(command_name(pc.cmd), result_name(pc.result), text)
+        return pc.result
+
+    def command_blocking(self, cmd: int, *params: float, timeout_s: float = 5.0) -> int:
+        """Send and wait for ACCEPTED (raises otherwise). For set-up, before states stream."""
+        pc = self.command(cmd, *params)
+        while True:
+            self.heartbeat_tick()
+            self.service_commands()
+            if self.wait_readable(0.05):
+                self.poll()
+            r = self.take_result(pc)
+            if r is not None:
+                return r
+
+    def close(self) -> None:
+        try:
+            self.conn.close()
+        except OSError:
+            pass

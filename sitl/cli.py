@@ -1,0 +1,75 @@
+"""``sitl``: run the bundled plant as a PX4-style flight controller over MAVLink/UDP."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+
+from mavlink_defs.config import ConfigError
+
+__all__ = ["main", "build_parser"]
+
+
+def _none_or_url(s: str) -> str | None:
+    return None if s.lower() in ("none", "off", "") else s
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(
+        prog="sitl", formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        description="A PX4-style flight controller on a simulated quadrotor, over MAVLink.")
+    ap.add_argument("--scenario", default="delivery",
+                    help="bundled scenario (paper, delivery) or a path to a scenario TOML")
+    ap.add_argument("--link", default="udpout:127.0.0.1:14540",
+                    help="offboard/API link, a pymavlink connection string (PX4 SITL's offboard port)")
+    ap.add_argument("--gcs", default="udpout:127.0.0.1:14550", type=_none_or_url,
+                    help="ground-station link, a pymavlink connection string, or 'none'")
+    clock = ap.add_mutually_exclusive_group()
+    clock.add_argument("--lockstep", dest="lockstep", action="store_true",
+                       help="advance only when the companion answers each state message")
+    clock.add_argument("--realtime", dest="lockstep", action="store_false",
+                       help="pace sim time by the wall clock (default)")
+    ap.set_defaults(lockstep=False)
+    ap.add_argument("--seed", type=int, default=None, help="RNG seed (default: the scenario's run.seed)")
+    ap.add_argument("--record", default=None, metavar="PATH", help="write an MCAP recording of this side")
+    ap.add_argument("--duration", type=float, default=None, metavar="S",
+                    help="stop after S seconds of sim time (default: run until SIGINT/SIGTERM)")
+    ap.add_argument("--lockstep-timeout", type=float, default=1.0, metavar="S",
+                    help="wall seconds to wait for an answering setpoint before free-running")
+    ap.add_argument("--lockstep-hold", type=float, default=30.0, metavar="S",
+                    help="wall seconds the lockstep clock waits at t=0 for a client")
+    ap.add_argument("-v", "--verbose", action="store_true", help="log FC events to stderr")
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
+                        format="sitl: %(message)s", stream=sys.stderr)
+    from mavlink_defs.scenario import load_scenario
+    from sitl.link.telemetry import NORMAL_RATES_HZ, ONBOARD_RATES_HZ
+    from sitl.runner import LinkSpec, Runner, RunnerOptions
+
+    try:
+        scenario = load_scenario(args.scenario)
+        links = [LinkSpec(args.link, "offboard", dict(ONBOARD_RATES_HZ))]
+        if args.gcs:
+            links.append(LinkSpec(args.gcs, "gcs", dict(NORMAL_RATES_HZ)))
+        opts = RunnerOptions(lockstep=args.lockstep,
+                             seed=scenario.run.seed if args.seed is None else args.seed,
+                             lockstep_timeout_s=args.lockstep_timeout, lockstep_hold_s=args.lockstep_hold,
+                             duration_s=args.duration, record=args.record)
+        runner = Runner(scenario, links, opts)
+    except ConfigError as e:
+        print(f"sitl: {e}", file=sys.stderr)
+        return 2
+    except OSError as e:
+        print(f"sitl: cannot open link: {e}", file=sys.stderr)
+        return 2
+    runner.install_signal_handlers()
+    return runner.run()
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,91 @@
+"""One MAVLink link of the SITL: a pymavlink connection string, parsing, counters, recording tap.
+
+Glue: the only SITL module that reads and writes sockets. Every datagram that crosses the
+socket is handed, byte-exact, to the ``tap`` callback (``tap(direction, bytes)``) for the
+recorder; frames are parsed with the project dialect; malformed input is counted by kind and
+never raises out of ``poll``.
+"""
+
+from __future__ import annotations
+
+import collections
+import logging
+
+from mavlink_defs.mav import connect, mav
+
+__all__ = ["Endpoint"]
+
+log = logging.getLogger("sitl.link")
+
+
+class Endpoint:
+    """A MAVLink link: ``poll()`` returns parsed messages, ``send(msg)`` packs and writes."""
+
+    def __init__(self, url: str, name: str, *, sysid: int = 1, compid: int = 1, tap=None) -> None:
+        self.url = url
+        self.name = name
+        self.conn = connect(url, source_system=sysid, source_component=compid)
+        self.mav = self.conn.mav
+        self.fd = self.conn.fd
+        self.tap = tap
+        self.rejected: collections.Counter[str] = collections.Counter()
+        self.rx_frames = 0
+        self.tx_frames = 0
+        self.peers: dict[tuple[int, int], float] = {}   # (sysid, compid) → last heartbeat FC time [s]
+
+    def poll(self, max_datagrams: int = 256) -> list:
+        """Read every pending datagram (non-blocking); return the valid messages in order."""
+        out = []
+        conn = self.conn
+        parser = self.mav
+        for _ in range(max_datagrams):
+            try:
+                data = conn.recv()
+            except OSError as e:  # e.g. ECONNREFUSED surfaced on a connected socket
+                self.rejected["socket_error"] += 1
+                log.debug("%s recv error: %s", self.name, e)
+                break
+            if not data:
+                break
+            if isinstance(data, str):
+                data = data.encode("latin-1")
+            self.rx_frames += 1
+            if self.tap is not None:
+                self.tap(self.name + ".rx", data)
+            try:
+                msgs = parser.parse_buffer(data)
+            except Exception as e:  # pymavlink raises on some malformed input; never let it escape
+                self.rejected["parse_error"] += 1
+                log.debug("%s parse error: %s", self.name, e)
+                parser.buf = bytearray()
+                parser.buf_index = 0
+                continue
+            if not msgs:
+                continue
+            for m in msgs:
+                t = m.get_type()
+                if t == "BAD_DATA":
+                    reason = getattr(m, "reason", "")
+                    self.rejected["bad_crc" if "crc" in reason.lower() else "bad_data"] += 1
+                elif t == "UNKNOWN" or t.startswith("UNKNOWN"):
+                    self.rejected["unknown_msgid"] += 1
+                else:
+                    out.append(m)
+        return out
+
+    def send(self, msg) -> None:
+        """Pack ``msg`` (sequence, our ids) and write it; the frame goes to the tap too."""
+        buf = msg.pack(self.mav)
+        self.mav.seq = (self.mav.seq + 1) % 256
+        self.mav.total_packets_sent += 1
+        self.mav.total_bytes_sent += len(buf)
+        self.conn.write(buf)
+        self.tx_frames += 1
+        if self.tap is not None:
+            self.tap(self.name + ".tx", bytes(buf))
+
+    def close(self) -> None:
+        try:
+            self.conn.close()
+        except OSError:
+            pass

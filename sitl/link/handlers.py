@@ -1,0 +1,225 @@
+"""Decoded MAVLink message → FC call, reply messages back to the sender's link.
+
+What the link itself answers (as PX4's mavlink module does): SET_MESSAGE_INTERVAL,
+GET_MESSAGE_INTERVAL, REQUEST_MESSAGE, REQUEST_AUTOPILOT_CAPABILITIES, REQUEST_PROTOCOL_VERSION,
+the PARAM protocol, the (empty) mission protocol, TIMESYNC and PING. Every other command goes
+to ``fc.handle_command``. Every COMMAND_LONG/COMMAND_INT for us gets one COMMAND_ACK to its
+sender. Messages aimed at another system are ignored and counted; invalid setpoints are
+rejected by the FC and counted here.
+"""
+
+from __future__ import annotations
+
+import collections
+import math
+
+from mavlink_defs.mav import mav
+
+__all__ = ["Handler", "SETPOINT_IDS"]
+
+SETPOINT_IDS = (mav.MAVLINK_MSG_ID_SET_ACTUATOR_CONTROL_TARGET, mav.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET)
+
+_STATUSTEXT_LEN = 50
+
+
+def _param_id(name: str) -> str:
+    return name[:16]
+
+
+class Handler:
+    """Dispatch for one SITL: knows the FC, the links' schedulers and the message builder."""
+
+    def __init__(self, fc, builder, *, sysid: int = 1, compid: int = 1) -> None:
+        self.fc = fc
+        self.builder = builder
+        self.sysid = sysid
+        self.compid = compid
+        self.rejected: collections.Counter[str] = collections.Counter()
+        self.last_setpoint_time_us: int | None = None   # timestamp carried by the last accepted setpoint
+        self.setpoints_accepted = 0
+
+    # -- entry -----------------------------------------------------------------------------
+    def handle(self, ep, msg, t_us: int) -> None:
+        mid = msg.get_msgId()
+        fn = self._dispatch.get(mid)
+        if fn is None:
+            return
+        try:
+            fn(self, ep, msg, t_us)
+        except Exception as e:  # a handler must never take the SITL down
+            self.rejected["handler_error"] += 1
+            self.statustext(ep, mav.MAV_SEVERITY_ERROR, f"rejected {msg.get_type()}: {type(e).__name__}")
+
+    def _for_us(self, msg) -> bool:
+        ts = getattr(msg, "target_system", 0)
+        if ts not in (0, self.sysid):
+            self.rejected["wrong_target"] += 1
+            return False
+        tc = getattr(msg, "target_component", 0)
+        if tc not in (0, self.compid, mav.MAV_COMP_ID_ALL):
+            self.rejected["wrong_target"] += 1
+            return False
+        return True
+
+    def statustext(self, ep, severity: int, text: str) -> None:
+        ep.send(mav.MAVLink_statustext_message(severity, text[:_STATUSTEXT_LEN].encode()))
+
+    # -- handlers --------------------------------------------------------------------------
+    def _heartbeat(self, ep, msg, t_us):
+        ep.peers[(msg.get_srcSystem(), msg.get_srcComponent())] = t_us * 1e-6
+
+    def _command(self, ep, msg, t_us):
+        if not self._for_us(msg):
+            return
+        cmd = msg.command
+        if msg.get_msgId() == mav.MAVLINK_MSG_ID_COMMAND_INT:
+            params = (msg.param1, msg.param2, msg.param3, msg.param4, msg.x, msg.y, msg.z)
+        else:
+            params = (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7)
+        result, text = self._link_command(ep, cmd, params, t_us)
+        if result is None:
+            r = self.fc.handle_command(cmd, params, t_us * 1e-6)
+            result, text = r.result, r.text
+        ep.send(mav.MAVLink_command_ack_message(cmd, result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent()))
+        if text:
+            sev = mav.MAV_SEVERITY_INFO if result == mav.MAV_RESULT_ACCEPTED else mav.MAV_SEVERITY_WARNING
+            self.statustext(ep, sev, text)
+
+    def _link_command(self, ep, cmd, p, t_us):
+        """Commands the link answers itself; (None, None) hands the command to the FC."""
+        if cmd == mav.MAV_CMD_SET_MESSAGE_INTERVAL:
+            if not all(math.isfinite(x) for x in p[:2]):
+                return mav.MAV_RESULT_DENIED, "SET_MESSAGE_INTERVAL: non-finite parameter"
+            ok = ep.scheduler.set_interval(int(p[0]), p[1], t_us) and self.builder.can_build(int(p[0]))
+            return (mav.MAV_RESULT_ACCEPTED, None) if ok else (mav.MAV_RESULT_DENIED, None)
+        if cmd == mav.MAV_CMD_GET_MESSAGE_INTERVAL:
+            if not math.isfinite(p[0]):
+                return mav.MAV_RESULT_DENIED, None
+            mid = int(p[0])
+            ep.send(mav.MAVLink_message_interval_message(mid, ep.scheduler.interval_us(mid)))
+            return mav.MAV_RESULT_ACCEPTED, None
+        if cmd == mav.MAV_CMD_REQUEST_MESSAGE:
+            if not math.isfinite(p[0]):
+                return mav.MAV_RESULT_DENIED, None
+            mid = int(p[0])
+            if mid == mav.MAVLINK_MSG_ID_MESSAGE_INTERVAL:
+                ep.send(mav.MAVLink_message_interval_message(int(p[1]), ep.scheduler.interval_us(int(p[1]))))
+                return mav.MAV_RESULT_ACCEPTED, None
+            if not self.builder.can_build(mid) or self.builder.est is None:
+                return mav.MAV_RESULT_UNSUPPORTED if not self.builder.can_build(mid) else mav.MAV_RESULT_TEMPORARILY_REJECTED, None
+            ep.send(self.builder.build(mid))
+            return mav.MAV_RESULT_ACCEPTED, None
+        if cmd == mav.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
+            ep.send(self.builder.autopilot_version())
+            return mav.MAV_RESULT_ACCEPTED, None
+        if cmd == mav.MAV_CMD_REQUEST_PROTOCOL_VERSION:
+            ep.send(self.builder.protocol_version())
+            return mav.MAV_RESULT_ACCEPTED, None
+        return None, None
+
+    def _actuator_setpoint(self, ep, msg, t_us):
+        if not self._for_us(msg):
+            return
+        if msg.group_mlx != 0:
+            self.rejected["actuator_group"] += 1
+            return
+        if self.fc.on_actuator_setpoint(t_us * 1e-6, msg.controls):
+            self.setpoints_accepted += 1
+            self.last_setpoint_time_us = int(msg.time_usec)
+        else:
+            self.rejected["invalid_setpoint"] += 1
+
+    def _attitude_setpoint(self, ep, msg, t_us):
+        if not self._for_us(msg):
+            return
+        ok = self.fc.on_attitude_setpoint(t_us * 1e-6, msg.type_mask, msg.q,
+                                          (msg.body_roll_rate, msg.body_pitch_rate, msg.body_yaw_rate),
+                                          msg.thrust)
+        if ok:
+            self.setpoints_accepted += 1
+            self.last_setpoint_time_us = int(msg.time_boot_ms) * 1000
+        else:
+            self.rejected["invalid_setpoint"] += 1
+
+    # -- parameters ------------------------------------------------------------------------
+    def _param_value(self, name: str):
+        pt = self.fc.params
+        return mav.MAVLink_param_value_message(
+            _param_id(name).encode(), float(pt.get(name)), pt.type_of(name), len(pt.names()), pt.index(name))
+
+    def _param_request_list(self, ep, msg, t_us):
+        if not self._for_us(msg):
+            return
+        for name in self.fc.params.names():
+            ep.send(self._param_value(name))
+
+    def _param_request_read(self, ep, msg, t_us):
+        if not self._for_us(msg):
+            return
+        names = self.fc.params.names()
+        pid = msg.param_id.rstrip("\x00") if isinstance(msg.param_id, str) else msg.param_id.decode().rstrip("\x00")
+        if msg.param_index >= 0:
+            if msg.param_index >= len(names):
+                self.rejected["param_unknown"] += 1
+                return
+            name = names[msg.param_index]
+        else:
+            name = next((n for n in names if _param_id(n) == pid), None)
+            if name is None:
+                self.rejected["param_unknown"] += 1
+                return
+        ep.send(self._param_value(name))
+
+    def _param_set(self, ep, msg, t_us):
+        if not self._for_us(msg):
+            return
+        pid = msg.param_id.rstrip("\x00") if isinstance(msg.param_id, str) else msg.param_id.decode().rstrip("\x00")
+        name = next((n for n in self.fc.params.names() if _param_id(n) == pid), None)
+        if name is None:
+            self.rejected["param_unknown"] += 1
+            self.statustext(ep, mav.MAV_SEVERITY_WARNING, f"param {pid} unknown")
+            return
+        if not self.fc.params.set(name, msg.param_value):
+            self.rejected["param_range"] += 1
+            self.statustext(ep, mav.MAV_SEVERITY_WARNING, f"param {name}: {msg.param_value} rejected")
+        ep.send(self._param_value(name))   # echo the value now in force (PX4 does the same)
+
+    # -- mission (empty), time -------------------------------------------------------------
+    def _mission_request_list(self, ep, msg, t_us):
+        if not self._for_us(msg):
+            return
+        ep.send(mav.MAVLink_mission_count_message(msg.get_srcSystem(), msg.get_srcComponent(), 0,
+                                                  getattr(msg, "mission_type", 0)))
+
+    def _mission_clear_or_count(self, ep, msg, t_us):
+        if not self._for_us(msg):
+            return
+        # Missions are not supported: answer with an ACK that says so rather than hanging the client.
+        ep.send(mav.MAVLink_mission_ack_message(msg.get_srcSystem(), msg.get_srcComponent(),
+                                                mav.MAV_MISSION_ACCEPTED if msg.get_msgId() == mav.MAVLINK_MSG_ID_MISSION_CLEAR_ALL
+                                                else mav.MAV_MISSION_UNSUPPORTED,
+                                                getattr(msg, "mission_type", 0)))
+
+    def _timesync(self, ep, msg, t_us):
+        if msg.tc1 == 0:
+            ep.send(mav.MAVLink_timesync_message(t_us * 1000, msg.ts1))
+
+    def _ping(self, ep, msg, t_us):
+        if msg.target_system == 0 and msg.target_component == 0:
+            ep.send(mav.MAVLink_ping_message(t_us, msg.seq, msg.get_srcSystem(), msg.get_srcComponent()))
+
+    _dispatch = {
+        mav.MAVLINK_MSG_ID_HEARTBEAT: _heartbeat,
+        mav.MAVLINK_MSG_ID_COMMAND_LONG: _command,
+        mav.MAVLINK_MSG_ID_COMMAND_INT: _command,
+        mav.MAVLINK_MSG_ID_SET_ACTUATOR_CONTROL_TARGET: _actuator_setpoint,
+        mav.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET: _attitude_setpoint,
+        mav.MAVLINK_MSG_ID_PARAM_REQUEST_LIST: _param_request_list,
+        mav.MAVLINK_MSG_ID_PARAM_REQUEST_READ: _param_request_read,
+        mav.MAVLINK_MSG_ID_PARAM_SET: _param_set,
+        mav.MAVLINK_MSG_ID_MISSION_REQUEST_LIST: _mission_request_list,
+        mav.MAVLINK_MSG_ID_MISSION_CLEAR_ALL: _mission_clear_or_count,
+        mav.MAVLINK_MSG_ID_MISSION_COUNT: _mission_clear_or_count,
+        mav.MAVLINK_MSG_ID_TIMESYNC: _timesync,
+        mav.MAVLINK_MSG_ID_PING: _ping,
+    }

@@ -1,0 +1,252 @@
+"""The SITL main loop: links, FC, vehicle, clock and recorder wired together (glue).
+
+One tick = one physics step ``dt``: read every pending datagram and dispatch it; send the
+telemetry that is due; in lockstep, wait for the setpoint answering a state message just
+sent; run the FC (which returns the normalised wrench); step the vehicle; record.
+"""
+
+from __future__ import annotations
+
+import logging
+import select
+import signal
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from mavlink_defs import timebase
+from mavlink_defs.frames import enu_from_ned, q_enu_flu_from_ned_frd
+from mavlink_defs.mav import mav
+from mavlink_defs.scenario import Scenario
+from sitl.clock import ClockMode, Pacer
+from sitl.link.endpoint import Endpoint
+from sitl.link.handlers import Handler
+from sitl.link.messages import Builder
+from sitl.link.telemetry import NORMAL_RATES_HZ, ONBOARD_RATES_HZ, StreamScheduler
+
+__all__ = ["LinkSpec", "Runner", "RunnerOptions"]
+
+log = logging.getLogger("sitl")
+
+TRUTH_RATE_HZ = 50.0
+
+
+@dataclass(frozen=True)
+class LinkSpec:
+    url: str
+    name: str                       # "offboard" | "gcs"
+    rates: dict = field(default_factory=lambda: dict(ONBOARD_RATES_HZ))
+
+
+@dataclass(frozen=True)
+class RunnerOptions:
+    lockstep: bool = False
+    seed: int = 0
+    lockstep_timeout_s: float = 1.0     # wall s to wait for an answering setpoint before free-running
+    lockstep_hold_s: float = 30.0       # wall s the lockstep clock waits at t = 0 for a client
+    duration_s: float | None = None     # stop after this much sim time (None: run until signalled)
+    record: str | None = None           # MCAP path
+
+
+class Runner:
+    """Owns the SITL's parts; ``run()`` loops until SIGINT/SIGTERM or ``duration_s``."""
+
+    def __init__(self, scenario: Scenario, links: list[LinkSpec], opts: RunnerOptions) -> None:
+        from sitl.config import load_sitl_config
+        from sitl.fc import FlightController
+        from sitl.vehicle import SimVehicle
+
+        self.scenario = scenario
+        self.opts = opts
+        self.cfg = load_sitl_config(scenario)
+        self.veh = SimVehicle(scenario, self.cfg, rng=np.random.default_rng(opts.seed))
+        overrides = dict(scenario.sitl.get("fc", {}) or {})
+        self.fc = FlightController(scenario.vehicle, overrides, initially_armed=self.cfg.initial.armed)
+        self.builder = Builder(self.veh, self.fc, scenario.vehicle)
+        self.handler = Handler(self.fc, self.builder)
+        self.recorder = None
+        if opts.record:
+            self.recorder = self._open_recorder(opts.record)
+        tap = self._tap if self.recorder is not None else None
+        self.endpoints: list[Endpoint] = []
+        for spec in links:
+            ep = Endpoint(spec.url, spec.name, tap=tap)
+            ep.scheduler = StreamScheduler(spec.rates)
+            self.endpoints.append(ep)
+        self._fds = [ep.fd for ep in self.endpoints]
+        self.mode = ClockMode.FROZEN if opts.lockstep else ClockMode.FREE
+        self.pacer = Pacer()
+        self.stop = False
+        self.t_us = 0
+        self.lockstep_timeouts = 0
+        self.hold_until_offboard = bool(self.cfg.initial.armed)   # airborne start: paused until OFFBOARD
+        if self.hold_until_offboard:
+            self.veh.hold(True)
+        self._last_state_us = -1        # time of the last ODOMETRY sent (what a setpoint answers)
+        self._wall_sched_us0 = Pacer.now_us()
+
+    # -- recording -------------------------------------------------------------------------
+    def _open_recorder(self, path: str):
+        from mavlink_defs.recording.recorder import Recorder
+        from mavlink_defs.config import to_mapping
+        import json
+        meta = {
+            "scenario": {"name": self.scenario.name, "path": str(self.scenario.path),
+                         "sha256": self.scenario.sha256, "seed": str(self.opts.seed),
+                         "lockstep": str(self.opts.lockstep)},
+            "vehicle": {"json": json.dumps(to_mapping(self.scenario.vehicle))},
+            "sitl": {"json": json.dumps(self.scenario.sitl)},
+        }
+        return Recorder(path, profile="sitl", metadata=meta)
+
+    def _tap(self, direction: str, data: bytes) -> None:
+        self.recorder.raw("sitl." + direction, timebase.ns_from_s(self.t_us * 1e-6), data)
+
+    # -- loop ------------------------------------------------------------------------------
+    def _poll(self) -> None:
+        h = self.handler
+        t_us = self.t_us
+        for ep in self.endpoints:
+            for m in ep.poll():
+                h.handle(ep, m, t_us)
+
+    def _broadcast_fc_text(self) -> None:
+        for sev, text in self.fc.drain_statustext():
+            log.info("FC: %s", text)
+            for ep in self.endpoints:
+                self.handler.statustext(ep, sev, text)
+            if self.recorder is not None:
+                self.recorder.log(timebase.ns_from_s(self.t_us * 1e-6), sev, text, "sitl.fc")
+
+    def _status(self, text: str, severity: int = mav.MAV_SEVERITY_INFO) -> None:
+        log.info(text)
+        for ep in self.endpoints:
+            self.handler.statustext(ep, severity, text)
+
+    def _answered(self, t_state_us: int) -> bool:
+        """Has the setpoint answering the state message stamped ``t_state_us`` arrived?
+
+        Exact match only, so a client that stamps setpoints with its own clock never drives
+        the lockstep by accident. SET_ATTITUDE_TARGET carries ms: it answers its millisecond.
+        """
+        last = self.handler.last_setpoint_time_us
+        if last is None or t_state_us < 0:
+            return False
+        return last == t_state_us or (last % 1000 == 0 and last == (t_state_us // 1000) * 1000)
+
+    def _wait_answer(self, t_state_us: int) -> None:
+        deadline = time.monotonic() + self.opts.lockstep_timeout_s
+        while not self._answered(t_state_us) and not self.stop:
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                self.lockstep_timeouts += 1
+                self.mode = ClockMode.FREE
+                self.pacer.rebase(self.t_us)
+                self._status(f"lockstep: no setpoint for t={t_state_us} us within "
+                             f"{self.opts.lockstep_timeout_s:g} s, free-running", mav.MAV_SEVERITY_WARNING)
+                return
+            r, _, _ = select.select(self._fds, [], [], remaining)
+            if r:
+                self._poll()
+
+    def _send_telemetry(self, sched_us: int) -> bool:
+        """Send what is due; True if a state message (ODOMETRY) went out."""
+        sent_state = False
+        b = self.builder
+        for ep in self.endpoints:
+            for mid in ep.scheduler.due(sched_us):
+                ep.send(b.build(mid))
+                if mid == mav.MAVLINK_MSG_ID_ODOMETRY:
+                    sent_state = True
+        return sent_state
+
+    def _record_truth(self) -> None:
+        rec = self.recorder
+        t_ns = timebase.ns_from_s(self.t_us * 1e-6)
+        truth = self.veh.truth()
+        rec.json("/sitl/truth", "sitl.Truth", {"type": "object"}, truth, t_ns)
+        p_enu = enu_from_ned(truth["p_ned"])
+        q_enu = q_enu_flu_from_ned_frd(truth["q"])
+        rec.frame_transform(t_ns, "world", "base_link", p_enu, q_enu)
+
+    def run(self) -> int:
+        """Loop until stopped; returns the process exit code."""
+        veh, fc = self.veh, self.fc
+        dt = veh.dt
+        dt_us = int(round(dt * 1e6))
+        truth_every = max(1, int(round(1.0 / (TRUTH_RATE_HZ * dt))))
+        bat_every = max(1, int(round(0.1 / dt)))
+        cells = self.scenario.vehicle.battery.cells if self.scenario.vehicle.battery else 3
+        end_us = None if self.opts.duration_s is None else timebase.us_from_s(self.opts.duration_s)
+        frozen_deadline = time.monotonic() + self.opts.lockstep_hold_s
+        tick = 0
+        fc.set_battery(veh.battery_voltage / cells, veh.battery_remaining)
+        self.pacer.rebase(0)
+        try:
+            while not self.stop:
+                self._poll()
+                est = veh.estimate()
+                self.builder.set_tick(self.t_us, est)
+                if self.mode is ClockMode.FROZEN:
+                    # t stays 0: stream by wall clock until a client answers a state message.
+                    sched_us = Pacer.now_us() - self._wall_sched_us0
+                    if self._send_telemetry(sched_us):
+                        self._last_state_us = 0
+                    if self.handler.last_setpoint_time_us == 0:
+                        self.mode = ClockMode.ENGAGED
+                        for ep in self.endpoints:
+                            ep.scheduler.rebase(0)
+                        log.info("lockstep engaged")
+                    elif self.handler.setpoints_accepted > 0 or time.monotonic() > frozen_deadline:
+                        self.mode = ClockMode.FREE
+                        self.pacer.rebase(0)
+                        self._status("lockstep: client does not answer state messages, free-running")
+                    else:
+                        select.select(self._fds, [], [], 0.002)
+                    self._broadcast_fc_text()
+                    continue
+                sent_state = self._send_telemetry(self.t_us)
+                if sent_state:
+                    self._last_state_us = self.t_us
+                if self.mode is ClockMode.ENGAGED and sent_state:
+                    self._wait_answer(self.t_us)
+                elif self.mode is ClockMode.FREE and self.opts.lockstep and self._answered(self._last_state_us):
+                    self.mode = ClockMode.ENGAGED     # a client answers again: back to lockstep
+                    self._status("lockstep: re-engaged")
+                if self.hold_until_offboard and fc.offboard_active:
+                    self.hold_until_offboard = False
+                    veh.hold(False)
+                wrench = fc.update(self.t_us * 1e-6, dt, est)
+                veh.step(wrench, fc.armed)
+                self.t_us += dt_us
+                tick += 1
+                if tick % bat_every == 0:
+                    fc.set_battery(veh.battery_voltage / cells, veh.battery_remaining)
+                self._broadcast_fc_text()
+                if self.recorder is not None and tick % truth_every == 0:
+                    self._record_truth()
+                if end_us is not None and self.t_us >= end_us:
+                    break
+                if self.mode is ClockMode.FREE:
+                    w = self.pacer.wait_s(self.t_us)
+                    if w > 0.0005:
+                        r, _, _ = select.select(self._fds, [], [], w)
+        finally:
+            self.close()
+        return 0
+
+    def close(self) -> None:
+        if self.recorder is not None:
+            try:
+                self.recorder.close()
+            finally:
+                self.recorder = None
+        for ep in self.endpoints:
+            ep.close()
+
+    def install_signal_handlers(self) -> None:
+        def _stop(signum, frame):
+            self.stop = True
+        signal.signal(signal.SIGINT, _stop)
+        signal.signal(signal.SIGTERM, _stop)
