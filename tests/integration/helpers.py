@@ -1,0 +1,76 @@
+"""Real processes over loopback UDP: start the SITL, talk to it with pymavlink, with bounded waits."""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+
+from mavlink_defs.mav import connect, mav
+
+
+class SitlProcess:
+    """``sitl`` started by its command line, offboard link to a client bound on a free port."""
+
+    def __init__(self, *args: str, scenario: str = "delivery", realtime: bool = True) -> None:
+        self.client = connect("udpin:127.0.0.1:0", source_system=1, source_component=mav.MAV_COMP_ID_ONBOARD_COMPUTER)
+        self.port = self.client.port.getsockname()[1]
+        self.stderr = tempfile.TemporaryFile()
+        cmd = [sys.executable, "-m", "sitl", "--scenario", scenario,
+               "--link", f"udpout:127.0.0.1:{self.port}", "--gcs", "none",
+               "--realtime" if realtime else "--lockstep", *args]
+        self.proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=self.stderr)
+        self.mav = self.client.mav
+        self.latest: dict[str, object] = {}
+
+    def err(self) -> str:
+        self.stderr.seek(0)
+        return self.stderr.read().decode(errors="replace")
+
+    def recv(self, timeout: float = 0.1):
+        """Messages that arrived within ``timeout`` s (latest of each type kept in ``latest``)."""
+        out = []
+        deadline = time.monotonic() + timeout
+        while True:
+            m = self.client.recv_msg()
+            if m is not None:
+                if m.get_type() != "BAD_DATA":
+                    self.latest[m.get_type()] = m
+                    out.append(m)
+                continue
+            if time.monotonic() >= deadline:
+                return out
+            self.client.select(min(0.01, max(0.0, deadline - time.monotonic())))
+
+    def wait_for(self, pred, timeout: float, what: str):
+        """First message satisfying ``pred`` within ``timeout`` s, else AssertionError naming ``what``."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            for m in self.recv(0.05):
+                if pred(m):
+                    return m
+            assert self.proc.poll() is None, f"SITL exited while waiting for {what}: {self.err()[-1500:]}"
+        raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+
+    def wait_type(self, type_: str, timeout: float = 3.0, pred=lambda m: True):
+        return self.wait_for(lambda m: m.get_type() == type_ and pred(m), timeout, type_)
+
+    def command(self, cmd: int, *params: float, timeout: float = 2.0):
+        p = tuple(params) + (0.0,) * (7 - len(params))
+        self.mav.command_long_send(1, 1, cmd, 0, *p)
+        return self.wait_type("COMMAND_ACK", timeout, lambda m: m.command == cmd)
+
+    def heartbeat(self):
+        self.mav.heartbeat_send(mav.MAV_TYPE_ONBOARD_CONTROLLER, mav.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+
+    def close(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGTERM)
+            try:
+                self.proc.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+        self.client.close()
