@@ -1,0 +1,120 @@
+"""Micro-benchmark of the recorder on flight-like traffic (a command that prints numbers).
+
+Run: ``python -m mavlink_defs.recording.bench``. No timed assertions anywhere; quote medians.
+"""
+
+from __future__ import annotations
+
+import os
+import statistics
+import tempfile
+import time
+
+import numpy as np
+
+from mavlink_defs.recording.jsonify import dumps_message, jsonify
+from mavlink_defs.recording.recorder import Recorder
+from mavlink_defs.recording.synthetic import flight_like_frames, link, random_message
+from mavlink_defs.mav import mav
+
+__all__ = ["bench_recorder", "main"]
+
+_CTRL_SCHEMA = {"type": "object"}
+
+
+def _controller_state(rng: np.random.Generator) -> dict:
+    # shape of a companion controller-internals record: ~40 numbers, a few NaN
+    return {"e": rng.normal(size=6).tolist(), "s": rng.normal(size=6).tolist(),
+            "beta_hat": rng.normal(size=6).tolist(), "d_hat": rng.normal(size=6).tolist(),
+            "wrench_raw": rng.normal(size=4).tolist(), "wrench_sat": rng.normal(size=4).tolist(),
+            "t": float(rng.random()), "saturated": bool(rng.random() < 0.1)}
+
+
+def bench_recorder(duration_s: float = 5.0, repeats: int = 5, seed: int = 0,
+                   verbose: bool = True) -> dict:
+    """Time the recorder on a flight-like mix; print and return the numbers.
+
+    The mix per simulated second: the ~850 msgs/s SITL telemetry of
+    :func:`~mavlink_defs.recording.synthetic.flight_like_frames`, each recorded raw (tx) and
+    decoded; the companion's 250 Hz SET_ATTITUDE_TARGET recorded raw (rx) and decoded;
+    250 Hz controller internals (JSON) and a 50 Hz ``/tf``. Traffic is generated before the
+    clock starts; only recorder calls are timed (including ``close``).
+
+    Returns
+    -------
+    dict
+        ``messages``, ``median_s``, ``msgs_per_s`` (median run), ``us_per_msg``,
+        ``bytes`` (file size), ``bytes_per_msg``, ``jsonify_us``, ``dumps_us``.
+    """
+    rng = np.random.default_rng(seed)
+    telem = list(flight_like_frames(rng, duration_s))
+    p = link(255, 190)
+    cmds = []
+    for k in range(int(duration_s * 250)):
+        t = int(k * 4e6)
+        m = mav.MAVLink_set_attitude_target_message(k * 4, 1, 1, 0, [1.0, 0.0, 0.0, 0.0],
+                                                    0.0, 0.0, 0.0, 0.5)
+        cmds.append((t, m, bytes(m.pack(p))))
+    ctrl = [(int(k * 4e6), _controller_state(rng)) for k in range(int(duration_s * 250))]
+    ops = []  # (time, kind, payload)
+    ops += [(t, 0, (m, f)) for t, m, f in telem]
+    ops += [(t + 1000, 1, (m, f)) for t, m, f in cmds]
+    ops += [(t + 2000, 2, d) for t, d in ctrl]
+    ops += [(int(k * 2e7), 3, None) for k in range(int(duration_s * 50))]
+    ops.sort(key=lambda o: o[0])
+    n_msgs = sum(2 if k in (0, 1) else 1 for _, k, _ in ops)
+
+    times, size = [], 0
+    with tempfile.TemporaryDirectory() as d:
+        path = os.path.join(d, "bench.mcap")
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            r = Recorder(path)
+            raw, dec, js, tf = r.raw, r.decoded, r.json, r.frame_transform
+            for t, kind, payload in ops:
+                if kind == 0:
+                    raw("sitl.tx", t, payload[1])
+                    dec("sitl.tx", payload[0], t)
+                elif kind == 1:
+                    raw("sitl.rx", t, payload[1])
+                    dec("sitl.rx", payload[0], t)
+                elif kind == 2:
+                    js("/companion/controller", "hgdo.ControllerState", _CTRL_SCHEMA, payload, t)
+                else:
+                    tf(t, "world", "base_link", (1.0, 2.0, -3.0), (1.0, 0.0, 0.0, 0.0))
+            r.close()
+            times.append(time.perf_counter() - t0)
+            size = os.path.getsize(path)
+
+    # jsonify / dumps per message on decoded telemetry
+    packer = link()
+    sample = [packer.decode(bytearray(f)) for _, _, f in telem[:2000]]
+    sample += [random_message(type(m), rng) for m in sample[:200]]
+    t0 = time.perf_counter()
+    for m in sample:
+        jsonify(m)
+    t1 = time.perf_counter()
+    for m in sample:
+        dumps_message(m)
+    t2 = time.perf_counter()
+
+    med = statistics.median(times)
+    out = {"messages": n_msgs, "median_s": med, "msgs_per_s": n_msgs / med,
+           "us_per_msg": med / n_msgs * 1e6, "bytes": size, "bytes_per_msg": size / n_msgs,
+           "jsonify_us": (t1 - t0) / len(sample) * 1e6, "dumps_us": (t2 - t1) / len(sample) * 1e6,
+           "runs_s": times}
+    if verbose:
+        print(f"recorder: {n_msgs} msgs ({duration_s:.0f} s of flight-like traffic), "
+              f"median {med * 1e3:.1f} ms over {repeats} runs → {out['msgs_per_s']:.0f} msgs/s, "
+              f"{out['us_per_msg']:.2f} µs/msg, {out['bytes_per_msg']:.1f} B/msg on disk")
+        print(f"jsonify {out['jsonify_us']:.2f} µs/msg, jsonify+dumps {out['dumps_us']:.2f} µs/msg")
+    return out
+
+
+def main() -> None:
+    """Entry point: print the benchmark."""
+    bench_recorder()
+
+
+if __name__ == "__main__":
+    main()

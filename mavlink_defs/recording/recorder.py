@@ -1,0 +1,393 @@
+"""MCAP recorder for MAVLink traffic, decoded messages, internals and Foxglove topics.
+
+One :class:`Recorder` per process and flight. The file is chunked, zstd-compressed, with
+message/chunk/metadata indexes, statistics and summary; chunk CRCs and the data-section CRC
+are written so :func:`mavlink_defs.recording.reader.validate` can check every byte.
+
+Topics
+------
+``/mavlink/raw/<direction>``
+    ``message_encoding="mavlink"``, no schema; the frame bytes exactly as given
+    (directions such as ``"sitl.rx"``, ``"sitl.tx"``, ``"companion.rx"``, ``"companion.tx"``).
+``/mavlink/<source>/<MSG_NAME>``
+    ``json``, schema ``mavlink.<MSG_NAME>`` generated from the dialect.
+any ``json(topic, ...)`` topic
+    ``json`` with the caller's JSON schema.
+``/tf``
+    ``foxglove.FrameTransform``.
+``pose_in_frame(topic, ...)``
+    ``foxglove.PoseInFrame``.
+``/log``
+    ``foxglove.Log``.
+
+Time
+----
+Every method takes an explicit integer ``log_time_ns`` (also used as publish time); the
+recorder never reads a clock for message times. The only clock it reads is the wall-clock
+*monotonic* one (``clock``, default :func:`time.monotonic`), to decide when to flush.
+
+Crash safety
+------------
+At the first write (or :meth:`Recorder.poll`) after ``flush_interval_s`` of wall time since
+the last flush, the open chunk is compressed, written, and the file object flushed to the OS
+(no fsync: a killed *process* loses nothing the OS has; a power cut may). A SIGKILL therefore
+loses at most ``flush_interval_s`` + one inter-message gap + one flush's duration (~ms) of
+data, provided messages keep coming or the owner calls :meth:`Recorder.poll` from its loop
+when idle. :func:`mavlink_defs.recording.recover.recover` rebuilds a valid file from what
+is left.
+
+Threads
+-------
+Not thread-safe: single-threaded use only (one thread calls every method). A process that
+records from several threads must serialise the calls itself (one lock around each call).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from pathlib import Path
+from typing import Any, Callable, Mapping, Sequence
+
+from mcap.writer import CompressionType, IndexType, Writer
+
+from mavlink_defs.recording import foxglove
+from mavlink_defs.recording.errors import RecordingError
+from mavlink_defs.recording.jsonify import converter_for, dumps_jsonable
+from mavlink_defs.recording.schema import message_schema_bytes
+from mavlink_defs.recording.schema import schema_name as _schema_name
+
+__all__ = ["Recorder", "RAW_TOPIC_PREFIX", "TF_TOPIC", "LOG_TOPIC", "raw_topic", "decoded_topic",
+           "DEFAULT_CHUNK_SIZE", "LIBRARY"]
+
+RAW_TOPIC_PREFIX = "/mavlink/raw/"
+TF_TOPIC = "/tf"
+LOG_TOPIC = "/log"
+DEFAULT_CHUNK_SIZE = 1024 * 1024  # uncompressed bytes; the 1 s flush usually closes chunks first
+LIBRARY = "hgdo-flight mavlink_defs.recording"
+
+_json_encode = json.JSONEncoder(allow_nan=False, separators=(",", ":"), ensure_ascii=False).encode
+
+
+def raw_topic(direction: str) -> str:
+    """Topic of a raw direction: ``/mavlink/raw/<direction>``."""
+    return RAW_TOPIC_PREFIX + direction
+
+
+def decoded_topic(source: str, msg_name: str) -> str:
+    """Topic of a decoded message: ``/mavlink/<source>/<MSG_NAME>``."""
+    return f"/mavlink/{source}/{msg_name}"
+
+
+class Recorder:
+    """Write one MCAP recording.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        Output file (created/truncated; parent directories are created).
+    profile : str
+        MCAP header profile (free-form; ``""`` = none).
+    metadata : dict[str, dict[str, str]]
+        Metadata records written right after the header: name → string map (values are
+        converted with ``str``). Put ``{"recording": {"role": "sitl"}}`` here so
+        :func:`~mavlink_defs.recording.merge.merge` can name this input.
+    chunk_size : int
+        Uncompressed chunk size [bytes] at which a chunk is closed even before the flush timer.
+    flush_interval_s : float
+        Wall-clock period [s] of chunk flushes (crash-loss bound, see module docstring).
+    clock : callable () -> float, optional
+        Monotonic wall clock [s] for the flush timer; default :func:`time.monotonic`.
+        Inject a fake one in tests.
+
+    Notes
+    -----
+    Not thread-safe (see module docstring). Use as a context manager or call :meth:`close`;
+    ``close`` is idempotent and also runs when leaving a ``with`` block through an exception.
+    """
+
+    def __init__(self, path: str | os.PathLike, *, profile: str = "",
+                 metadata: Mapping[str, Mapping[str, str]] | None = None,
+                 chunk_size: int = DEFAULT_CHUNK_SIZE, flush_interval_s: float = 1.0,
+                 clock: Callable[[], float] | None = None) -> None:
+        if flush_interval_s <= 0:
+            raise RecordingError(f"flush_interval_s must be > 0, got {flush_interval_s}")
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._file = open(self.path, "wb")
+        self._writer = Writer(self._file, chunk_size=int(chunk_size),
+                              compression=CompressionType.ZSTD, index_types=IndexType.ALL,
+                              repeat_channels=True, repeat_schemas=True, use_chunking=True,
+                              use_statistics=True, use_summary_offsets=True,
+                              enable_crcs=True, enable_data_crcs=True)
+        self._writer.start(profile=profile, library=LIBRARY)
+        self._clock = clock if clock is not None else time.monotonic
+        self._flush_interval = float(flush_interval_s)
+        self._last_flush = self._clock()
+        self._closed = False
+        # topic → channel id; per-channel counts (index = channel id)
+        self._raw_channels: dict[str, int] = {}
+        self._decoded_channels: dict[tuple[str, type], tuple[int, Callable[[Any], dict]]] = {}
+        self._channels: dict[str, int] = {}
+        self._channel_schema: dict[str, str] = {}
+        self._schemas: dict[tuple[str, bytes], int] = {}
+        self._counts: list[int] = [0]
+        self._topics: list[str] = [""]
+        for name, data in (metadata or {}).items():
+            self.metadata(name, data)
+        self._file.flush()
+
+    # -- channel registry --------------------------------------------------------------
+
+    def _schema_id(self, name: str, data: bytes) -> int:
+        key = (name, data)
+        sid = self._schemas.get(key)
+        if sid is None:
+            sid = self._schemas[key] = self._writer.register_schema(name, "jsonschema", data)
+        return sid
+
+    def _channel(self, topic: str, message_encoding: str, schema_id: int,
+                 schema_label: str) -> int:
+        cid = self._writer.register_channel(topic, message_encoding, schema_id)
+        self._channels[topic] = cid
+        self._channel_schema[topic] = schema_label
+        self._counts.append(0)
+        self._topics.append(topic)
+        assert len(self._counts) == cid + 1  # mcap numbers channels 1, 2, …
+        return cid
+
+    def _json_channel(self, topic: str, schema_name_: str,
+                      schema: Mapping | Callable[[], Mapping] | bytes) -> int:
+        cid = self._channels.get(topic)
+        if cid is not None:
+            if self._channel_schema[topic] != schema_name_:
+                raise RecordingError(f"topic {topic!r} already has schema "
+                                     f"{self._channel_schema[topic]!r}, not {schema_name_!r}")
+            return cid
+        if self._closed:
+            raise RecordingError(f"recorder for {self.path} is closed")
+        if isinstance(schema, bytes):
+            data = schema
+        else:
+            data = _json_encode(dict(schema() if callable(schema) else schema)).encode()
+        return self._channel(topic, "json", self._schema_id(schema_name_, data), schema_name_)
+
+    # -- writing ---------------------------------------------------------------------
+
+    def _add(self, cid: int, log_time_ns: int, data: bytes) -> None:
+        if self._closed:
+            raise RecordingError(f"recorder for {self.path} is closed")
+        self._writer.add_message(cid, log_time_ns, data, log_time_ns)
+        self._counts[cid] += 1
+        if self._clock() - self._last_flush >= self._flush_interval:
+            self.flush()
+
+    def raw(self, direction: str, log_time_ns: int, frame: bytes) -> None:
+        """Record one frame exactly as it crossed the socket.
+
+        Parameters
+        ----------
+        direction : str
+            ``"sitl.rx"``, ``"sitl.tx"``, ``"companion.rx"``, ``"companion.tx"`` … →
+            topic ``/mavlink/raw/<direction>``.
+        log_time_ns : int
+            Receive (rx) or send (tx) time [ns].
+        frame : bytes or bytearray
+            The bytes; copied as given.
+        """
+        cid = self._raw_channels.get(direction)
+        if cid is None:
+            topic = raw_topic(direction)
+            if topic in self._channels:
+                raise RecordingError(f"topic {topic!r} already used with another encoding")
+            if self._closed:
+                raise RecordingError(f"recorder for {self.path} is closed")
+            cid = self._raw_channels[direction] = self._channel(topic, "mavlink", 0, "")
+        self._add(cid, log_time_ns, bytes(frame))
+
+    def decoded(self, source: str, msg: Any, log_time_ns: int) -> bool:
+        """Record a decoded MAVLink message as JSON on ``/mavlink/<source>/<MSG_NAME>``.
+
+        Parameters
+        ----------
+        source : str
+            Who saw/sent it, e.g. ``"sitl.rx"`` or ``"companion"``.
+        msg : MAVLink_message
+            A message of the dialect (parsed, or constructed and packed).
+        log_time_ns : int
+            Time [ns].
+
+        Returns
+        -------
+        bool
+            False (nothing written) for ``BAD_DATA``/``UNKNOWN_*`` pseudo-messages, whose bytes
+            only the raw channel keeps; True otherwise.
+        """
+        cls = msg.__class__
+        entry = self._decoded_channels.get((source, cls))
+        if entry is None:
+            if not getattr(cls, "fieldtypes", None):
+                return False
+            name = cls.msgname
+            topic = decoded_topic(source, name)
+            cid = self._json_channel(topic, _schema_name(name), message_schema_bytes(cls))
+            entry = self._decoded_channels[(source, cls)] = (cid, converter_for(cls))
+        cid, convert = entry
+        self._add(cid, log_time_ns, _json_encode(convert(msg)).encode())
+        return True
+
+    def json(self, topic: str, schema_name: str, schema: Mapping[str, Any], data: Mapping[str, Any],
+             log_time_ns: int) -> None:
+        """Record a free-form JSON message (controller internals, SITL truth …).
+
+        Parameters
+        ----------
+        topic : str
+            E.g. ``"/companion/controller"``, ``"/sitl/truth"``.
+        schema_name : str
+            MCAP schema name (e.g. ``"hgdo.ControllerState"``); fixed per topic.
+        schema : dict
+            JSON Schema of ``data``; only read the first time the topic is seen.
+        data : dict
+            Values: plain JSON types, numpy arrays/scalars; NaN/±Inf are written as null.
+        log_time_ns : int
+            Time [ns].
+        """
+        cid = self._channels.get(topic)
+        if cid is None or self._channel_schema[topic] != schema_name:
+            cid = self._json_channel(topic, schema_name, schema)
+        self._add(cid, log_time_ns, dumps_jsonable(data))
+
+    def frame_transform(self, log_time_ns: int, parent: str, child: str,
+                        translation: Sequence[float], rotation_wxyz: Sequence[float]) -> None:
+        """Record a ``foxglove.FrameTransform`` on ``/tf``.
+
+        Parameters
+        ----------
+        log_time_ns : int
+            Time [ns]; also the transform's timestamp.
+        parent, child : str
+            Frame ids (e.g. ``"world"`` (ENU), ``"base_link"`` (FLU)).
+        translation : (3,) floats
+            Child origin in the parent frame [m].
+        rotation_wxyz : (4,) floats
+            Rotation parent ← child as a (w, x, y, z) unit quaternion.
+        """
+        cid = self._channels.get(TF_TOPIC)
+        if cid is None:
+            cid = self._json_channel(TF_TOPIC, foxglove.FRAME_TRANSFORM_NAME, foxglove.frame_transform_schema)
+        tx, ty, tz = translation
+        w, x, y, z = rotation_wxyz
+        data = {"timestamp": foxglove.time_from_ns(log_time_ns), "parent_frame_id": parent,
+                "child_frame_id": child,
+                "translation": {"x": float(tx), "y": float(ty), "z": float(tz)},
+                "rotation": {"x": float(x), "y": float(y), "z": float(z), "w": float(w)}}
+        self._add(cid, log_time_ns, dumps_jsonable(data))
+
+    def pose_in_frame(self, topic: str, log_time_ns: int, frame_id: str, position: Sequence[float],
+                      orientation_wxyz: Sequence[float]) -> None:
+        """Record a ``foxglove.PoseInFrame`` on ``topic``.
+
+        Parameters
+        ----------
+        topic : str
+            E.g. ``"/sitl/pose"``, ``"/companion/reference_pose"``.
+        log_time_ns : int
+            Time [ns]; also the pose's timestamp.
+        frame_id : str
+            Frame the pose is expressed in.
+        position : (3,) floats
+            Position [m].
+        orientation_wxyz : (4,) floats
+            Orientation as a (w, x, y, z) unit quaternion.
+        """
+        cid = self._channels.get(topic)
+        if cid is None or self._channel_schema[topic] != foxglove.POSE_IN_FRAME_NAME:
+            cid = self._json_channel(topic, foxglove.POSE_IN_FRAME_NAME, foxglove.pose_in_frame_schema)
+        px, py, pz = position
+        w, x, y, z = orientation_wxyz
+        data = {"timestamp": foxglove.time_from_ns(log_time_ns), "frame_id": frame_id,
+                "pose": {"position": {"x": float(px), "y": float(py), "z": float(pz)},
+                         "orientation": {"x": float(x), "y": float(y), "z": float(z), "w": float(w)}}}
+        self._add(cid, log_time_ns, dumps_jsonable(data))
+
+    def log(self, log_time_ns: int, level: int, message: str, name: str) -> None:
+        """Record a ``foxglove.Log`` on ``/log``.
+
+        Parameters
+        ----------
+        log_time_ns : int
+            Time [ns].
+        level : int
+            MAV_SEVERITY (0 EMERGENCY … 7 DEBUG); mapped with
+            :data:`~mavlink_defs.recording.foxglove.LOG_LEVEL_FROM_MAV_SEVERITY` (unknown → 0).
+        message : str
+            Text.
+        name : str
+            Process or node name (e.g. ``"sitl"``, ``"companion"``).
+        """
+        cid = self._channels.get(LOG_TOPIC)
+        if cid is None:
+            cid = self._json_channel(LOG_TOPIC, foxglove.LOG_NAME, foxglove.log_schema)
+        data = {"timestamp": foxglove.time_from_ns(log_time_ns),
+                "level": foxglove.LOG_LEVEL_FROM_MAV_SEVERITY.get(int(level), 0),
+                "message": str(message), "name": str(name), "file": "", "line": 0}
+        self._add(cid, log_time_ns, dumps_jsonable(data))
+
+    def metadata(self, name: str, data: Mapping[str, Any]) -> None:
+        """Write a metadata record (name → string map; values converted with ``str``)."""
+        if self._closed:
+            raise RecordingError(f"recorder for {self.path} is closed")
+        self._writer.add_metadata(str(name), {str(k): str(v) for k, v in data.items()})
+
+    # -- housekeeping ----------------------------------------------------------------
+
+    def poll(self) -> None:
+        """Flush if ``flush_interval_s`` of wall time passed; call from an idle loop."""
+        if not self._closed and self._clock() - self._last_flush >= self._flush_interval:
+            self.flush()
+
+    def flush(self) -> None:
+        """Write out the open chunk and flush the file to the OS now."""
+        if self._closed:
+            return
+        self._writer.flush()
+        self._last_flush = self._clock()
+
+    def counts(self) -> dict[str, int]:
+        """Messages written so far per topic (topics with zero messages included)."""
+        return {t: n for t, n in zip(self._topics[1:], self._counts[1:])}
+
+    @property
+    def closed(self) -> bool:
+        """True after :meth:`close`."""
+        return self._closed
+
+    def close(self) -> None:
+        """Finish the file (last chunk, indexes, summary, footer) and close it. Idempotent.
+
+        Safe to call after an exception in a caller (everything written before stays
+        valid). If finishing itself fails the file is still closed and the error re-raised;
+        :func:`~mavlink_defs.recording.recover.recover` can then rebuild it.
+        """
+        if self._closed:
+            return
+        self._closed = True
+        try:
+            self._writer.finish()
+        finally:
+            self._file.close()
+
+    def __enter__(self) -> "Recorder":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def __del__(self) -> None:  # last resort; normal code calls close()
+        try:
+            if not self._closed:
+                self.close()
+        except Exception:
+            pass
