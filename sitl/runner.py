@@ -62,7 +62,9 @@ class Runner:
         self.cfg = load_sitl_config(scenario)
         self.veh = SimVehicle(scenario, self.cfg, rng=np.random.default_rng(opts.seed))
         overrides = dict(scenario.sitl.get("fc", {}) or {})
-        self.fc = FlightController(scenario.vehicle, overrides, initially_armed=self.cfg.initial.armed)
+        from sitl.link.messages import HOME_ALT_M
+        self.fc = FlightController(scenario.vehicle, overrides, initially_armed=self.cfg.initial.armed,
+                                   origin_alt_amsl=HOME_ALT_M)
         self.builder = Builder(self.veh, self.fc, scenario.vehicle)
         self.handler = Handler(self.fc, self.builder)
         self.recorder = None
@@ -92,6 +94,7 @@ class Runner:
         from mavlink_defs.config import to_mapping
         import json
         meta = {
+            "recording": {"role": "sitl"},
             "scenario": {"name": self.scenario.name, "path": str(self.scenario.path),
                          "sha256": self.scenario.sha256, "seed": str(self.opts.seed),
                          "lockstep": str(self.opts.lockstep)},

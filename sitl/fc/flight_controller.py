@@ -1,0 +1,430 @@
+"""The flight controller the SITL runner drives: one object, PX4-shaped, no I/O.
+
+Frames: world NED, body FRD, quaternions (w, x, y, z) FRD→NED; SI inside. Output: the normalised
+wrench ``[roll, pitch, yaw torque FRD −1..1, thrust 0..1]`` (``mavlink_defs.actuator_norm``
+semantics) for the plant's mixer.
+
+Loop rates (sim time): the rate loop and all checks run on every ``update`` call (the runner calls
+it every physics step, 1 kHz); the attitude loop is decimated to ``ATTITUDE_LOOP_HZ`` and the
+position loop to ``POSITION_LOOP_HZ`` (PX4 runs them at IMU and EKF rates).
+
+Pipeline (PX4 uORB topics as plain values): navigator / offboard setpoint → PositionControl
+(auto modes) → AttitudeControl → RateControl → wrench.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Mapping, Sequence
+
+import numpy as np
+
+from mavlink_defs.mav import mav
+from mavlink_defs.px4_modes import AutoSubMode, MainMode, custom_mode
+from mavlink_defs.vehicle import Vehicle
+
+from sitl.fc.attitude_control import AttitudeControl
+from sitl.fc.commander import Commander, CommandResult
+from sitl.fc.land_detector import LandDetector
+from sitl.fc.navigator import Navigator
+from sitl.fc.offboard import (ActuatorSetpoint, AttitudeSetpoint, OffboardWatchdog,
+                              parse_actuator_setpoint, parse_attitude_setpoint)
+from sitl.fc.params import ParamTable
+from sitl.fc.position_control import PositionControl
+from sitl.fc.rate_control import RateControl
+
+__all__ = ["FlightController", "POSITION_LOOP_HZ", "ATTITUDE_LOOP_HZ", "VELOCITY_DERIVATIVE_CUTOFF_HZ"]
+
+POSITION_LOOP_HZ = 100.0            # Hz  position/velocity loop (PX4: EKF output rate)
+ATTITUDE_LOOP_HZ = 250.0            # Hz  attitude loop (PX4 mc_att_control runs at ~250 Hz)
+VELOCITY_DERIVATIVE_CUTOFF_HZ = 5.0  # Hz  low-pass of dv/dt for the velocity D term (PX4 MPC_VELD_LP)
+
+_AUTO = int(MainMode.AUTO)
+_OFFBOARD = int(MainMode.OFFBOARD)
+_TAKEOFF = int(AutoSubMode.TAKEOFF)
+_LAND, _RTL = int(AutoSubMode.LAND), int(AutoSubMode.RTL)
+_AUTO_FLAGS = (mav.MAV_MODE_FLAG_AUTO_ENABLED | mav.MAV_MODE_FLAG_STABILIZE_ENABLED
+               | mav.MAV_MODE_FLAG_GUIDED_ENABLED)
+_SENSORS = (mav.MAV_SYS_STATUS_SENSOR_3D_GYRO | mav.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+            | mav.MAV_SYS_STATUS_SENSOR_3D_MAG | mav.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
+            | mav.MAV_SYS_STATUS_SENSOR_GPS | mav.MAV_SYS_STATUS_AHRS)
+_CONTROL = (mav.MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL | mav.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION
+            | mav.MAV_SYS_STATUS_SENSOR_YAW_POSITION | mav.MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL
+            | mav.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL)
+_MOTORS = mav.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
+_BATTERY = mav.MAV_SYS_STATUS_SENSOR_BATTERY
+_PREARM = mav.MAV_SYS_STATUS_PREARM_CHECK
+
+
+def _f(a, n):
+    """n plain floats from an ndarray or sequence."""
+    if isinstance(a, np.ndarray):
+        return a.tolist()
+    return [float(a[i]) for i in range(n)]
+
+
+class FlightController:
+    """PX4-style flight controller: commands, modes, offboard watchdog and failsafe, loops, params.
+
+    Parameters
+    ----------
+    vehicle : mavlink_defs.vehicle.Vehicle
+        Nominal vehicle (limits for normalisation; mass, inertia for the parameter defaults).
+    overrides : mapping of str to float, optional
+        Scenario ``[sitl.fc]`` table {PX4 name: value}; ``ConfigError`` names a bad key or value.
+    initially_armed : bool
+        Airborne start (paper scenario): armed, in air, holding the first reported position.
+    origin_alt_amsl : float
+        Altitude AMSL [m] of the NED origin; MAV_CMD_NAV_TAKEOFF's param7 is read against it.
+        Use the same value as GLOBAL_POSITION_INT / HOME_POSITION.
+    """
+
+    def __init__(self, vehicle: Vehicle, overrides: Mapping[str, float] | None = None, *,
+                 initially_armed: bool = False, origin_alt_amsl: float = 0.0) -> None:
+        self.vehicle = vehicle
+        self.params = ParamTable.for_vehicle(vehicle, overrides)
+        self._wd = OffboardWatchdog(self.params["COM_OF_LOSS_T"])
+        self._nav = Navigator()
+        self._cm = Commander(self.params, self._wd, self._nav, armed=initially_armed,
+                             origin_alt_amsl=origin_alt_amsl)
+        self._ld = LandDetector(landed=not initially_armed)
+        self._att = AttitudeControl()
+        self._rate = RateControl()
+        self._pos = PositionControl()
+        self._apply_params()
+        self.params.on_change(lambda name, value: self._apply_params())
+        self._sp: ActuatorSetpoint | AttitudeSetpoint | None = None
+        self._att_thrust = math.nan           # last offboard attitude-mode thrust (thrust may be ignored)
+        self._q_sp = (1.0, 0.0, 0.0, 0.0)
+        self._rate_sp = (0.0, 0.0, 0.0)
+        self._thrust_sp = 0.0
+        self._out = (0.0, 0.0, 0.0, 0.0)
+        self._first = True
+        self._w_prev = (0.0, 0.0, 0.0)
+        self._wdot = [0.0, 0.0, 0.0]
+        self._v_prev = (0.0, 0.0, 0.0)
+        self._vdot = [0.0, 0.0, 0.0]
+        self._pos_acc = math.inf              # time since the last position / attitude update [s]
+        self._att_acc = math.inf
+        self._pos_period = 1.0 / POSITION_LOOP_HZ
+        self._att_period = 1.0 / ATTITUDE_LOOP_HZ
+
+    # ------------------------------------------------------------------ parameters → loops
+    def _apply_params(self) -> None:
+        p = self.params
+        r = math.radians
+        self._wd.loss_timeout = p["COM_OF_LOSS_T"]
+        self._att.set_proportional_gain(p["MC_ROLL_P"], p["MC_PITCH_P"], p["MC_YAW_P"], p["MC_YAW_WEIGHT"])
+        self._att.set_rate_limit(r(p["MC_ROLLRATE_MAX"]), r(p["MC_PITCHRATE_MAX"]), r(p["MC_YAWRATE_MAX"]))
+        k = (p["MC_ROLLRATE_K"], p["MC_PITCHRATE_K"], p["MC_YAWRATE_K"])
+        ax = ("MC_ROLLRATE_", "MC_PITCHRATE_", "MC_YAWRATE_")
+        self._rate.set_gains([k[i] * p[ax[i] + "P"] for i in range(3)],
+                             [k[i] * p[ax[i] + "I"] for i in range(3)],
+                             [k[i] * p[ax[i] + "D"] for i in range(3)])
+        self._rate.set_feed_forward_gain([p[a + "FF"] for a in ax])
+        self._rate.set_integrator_limit([p["MC_RR_INT_LIM"], p["MC_PR_INT_LIM"], p["MC_YR_INT_LIM"]])
+        self._dgyro_tau = 1.0 / (2.0 * math.pi * p["IMU_DGYRO_CUTOFF"]) if p["IMU_DGYRO_CUTOFF"] > 0 else 0.0
+        pc = self._pos
+        pc.set_gains((p["MPC_XY_P"], p["MPC_XY_P"], p["MPC_Z_P"]),
+                     (p["MPC_XY_VEL_P_ACC"], p["MPC_XY_VEL_P_ACC"], p["MPC_Z_VEL_P_ACC"]),
+                     (p["MPC_XY_VEL_I_ACC"], p["MPC_XY_VEL_I_ACC"], p["MPC_Z_VEL_I_ACC"]),
+                     (p["MPC_XY_VEL_D_ACC"], p["MPC_XY_VEL_D_ACC"], p["MPC_Z_VEL_D_ACC"]))
+        pc.set_velocity_limits(min(p["MPC_XY_CRUISE"], p["MPC_XY_VEL_MAX"]), p["MPC_Z_VEL_MAX_UP"],
+                               p["MPC_Z_VEL_MAX_DN"])
+        pc.set_thrust_limits(p["MPC_THR_MIN"], p["MPC_THR_MAX"], p["MPC_THR_XY_MARG"])
+        pc.set_tilt_limit(r(p["MPC_TILTMAX_AIR"]))
+        pc.set_hover_thrust(p["MPC_THR_HOVER"])
+        nav = self._nav
+        nav.takeoff_speed, nav.land_speed = p["MPC_TKO_SPEED"], p["MPC_LAND_SPEED"]
+        nav.alt_acceptance, nav.rtl_return_alt = p["NAV_MC_ALT_RAD"], p["RTL_RETURN_ALT"]
+        low = p["MPC_THR_MIN"] + p["LNDMC_LOW_T_THR"] * max(p["MPC_THR_HOVER"] - p["MPC_THR_MIN"], 0.0)
+        self._ld.configure(p["LNDMC_TRIG_TIME"], p["LNDMC_Z_VEL_MAX"], p["LNDMC_XY_VEL_MAX"], low)
+
+    # ------------------------------------------------------------------ inputs
+    def handle_command(self, command: int, params: Sequence[float], t: float) -> CommandResult:
+        """COMMAND_LONG / COMMAND_INT → result (MAV_RESULT_*) and optional STATUSTEXT text.
+
+        ARM_DISARM (400, param2 21196 forces), DO_SET_MODE (176, param2/3 PX4 main/sub), NAV_TAKEOFF
+        (22, param7 altitude AMSL or NaN → MIS_TAKEOFF_ALT above home), NAV_LAND (21),
+        NAV_RETURN_TO_LAUNCH (20), DO_SET_HOME (179, param1 = 1). Others → UNSUPPORTED.
+        """
+        return self._cm.handle_command(int(command), params, float(t))
+
+    def on_actuator_setpoint(self, t: float, controls: Sequence[float]) -> bool:
+        """SET_ACTUATOR_CONTROL_TARGET group 0; False (no state change) when invalid."""
+        sp = parse_actuator_setpoint(t, controls)
+        if sp is None:
+            return False
+        self._sp = sp
+        self._wd.on_setpoint(float(t))
+        return True
+
+    def on_attitude_setpoint(self, t: float, type_mask: int, q: Sequence[float],
+                             body_rates_frd: Sequence[float], thrust: float) -> bool:
+        """SET_ATTITUDE_TARGET (PX4 type_mask rules); False (no state change) when invalid."""
+        sp = parse_attitude_setpoint(t, type_mask, q, body_rates_frd, thrust)
+        if sp is None:
+            return False
+        self._sp = sp
+        if sp.thrust is not None:
+            self._att_thrust = sp.thrust
+        self._wd.on_setpoint(float(t))
+        return True
+
+    def set_battery(self, voltage_per_cell: float, remaining: float) -> None:
+        """Battery report: voltage per cell [V], remaining charge [0, 1] (negative: unknown)."""
+        self._cm.set_battery(voltage_per_cell, remaining)
+
+    # ------------------------------------------------------------------ the step
+    def update(self, t: float, dt: float, est) -> np.ndarray:
+        """One FC step at time ``t`` [s] after ``dt`` [s]: checks, failsafes, land detector, loops.
+
+        ``est`` has ``p_ned``, ``v_ned`` (3,), ``q`` (4,) FRD→NED, ``omega_frd`` (3,), ``on_ground``.
+        Returns the normalised wrench (4,): torque FRD −1..1, thrust 0..1; zeros when disarmed.
+        """
+        p = _f(est.p_ned, 3)
+        v = _f(est.v_ned, 3)
+        q = _f(est.q, 4)
+        w = _f(est.omega_frd, 3)
+        on_ground = bool(est.on_ground)
+        q0, q1, q2, q3 = q
+        yaw = math.atan2(2.0 * (q0 * q3 + q1 * q2), 1.0 - 2.0 * (q2 * q2 + q3 * q3))
+        cm = self._cm
+        if self._first:
+            self._first = False
+            self._w_prev, self._v_prev = tuple(w), tuple(v)
+            cm.pos, cm.yaw = tuple(p), yaw
+            if cm.armed:
+                cm.home, cm.home_yaw = tuple(p), yaw
+            self._nav.hold(p, yaw)
+        # D-term input: filtered angular acceleration (IMU_DGYRO_CUTOFF) and velocity derivative
+        if dt > 0.0:
+            a = dt / (dt + self._dgyro_tau)
+            wd, wp = self._wdot, self._w_prev
+            for i in range(3):
+                wd[i] += a * ((w[i] - wp[i]) / dt - wd[i])
+            av = dt / (dt + 1.0 / (2.0 * math.pi * VELOCITY_DERIVATIVE_CUTOFF_HZ))
+            vd, vp = self._vdot, self._v_prev
+            for i in range(3):
+                vd[i] += av * ((v[i] - vp[i]) / dt - vd[i])
+        self._w_prev, self._v_prev = w, v
+        # land detector (input: last commanded collective thrust)
+        ld = self._ld
+        if cm.armed:
+            ld.update(t, on_ground, v[0], v[1], v[2], self._out[3])
+        else:
+            ld.force(on_ground)
+        cm.pos, cm.vel, cm.yaw = (p[0], p[1], p[2]), v, yaw
+        cm.tilt = math.acos(min(max(1.0 - 2.0 * (q1 * q1 + q2 * q2), -1.0), 1.0))
+        cm.landed, cm.maybe_landed = ld.landed, ld.maybe_landed
+        takeoff_done = False
+        if cm.main == _AUTO:
+            takeoff_done = self._nav.update(dt, p, v)
+        cm.tick(t, takeoff_done)
+        if cm.mode_changed:
+            cm.mode_changed = False
+            self._pos_acc = self._att_acc = math.inf   # run the outer loops now
+        out = self._control(t, dt, p, v, q, w, ld.landed)
+        self._out = out
+        return np.array(out)
+
+    def _idle(self, q) -> tuple[float, float, float, float]:
+        self._rate.reset_integral()
+        self._pos.reset_integral()
+        self._q_sp, self._rate_sp, self._thrust_sp = tuple(q), (0.0, 0.0, 0.0), 0.0
+        return (0.0, 0.0, 0.0, 0.0)
+
+    def _control(self, t, dt, p, v, q, w, landed) -> tuple[float, float, float, float]:
+        cm = self._cm
+        if not cm.armed:
+            return self._idle(q)
+        if cm.main == _OFFBOARD:
+            sp = self._sp
+            if isinstance(sp, ActuatorSetpoint):
+                self._rate.reset_integral()
+                self._thrust_sp = sp.thrust
+                return (sp.torque[0], sp.torque[1], sp.torque[2], sp.thrust)
+            if sp is None:
+                return self._idle(q)
+            thrust = self._att_thrust if not math.isnan(self._att_thrust) else self.params["MPC_THR_HOVER"]
+            if sp.q is not None:
+                self._att_acc += dt
+                if self._att_acc >= self._att_period - 1e-9:
+                    self._att_acc = 0.0
+                    if sp.q != self._q_sp:
+                        self._att.set_attitude_setpoint(sp.q, 0.0)
+                        self._q_sp = sp.q
+                    r = self._att.update(q)
+                    lim = self._att._lim
+                    g = sp.rates_given
+                    rs = sp.rates
+                    self._rate_sp = tuple(min(max(r[i] + (rs[i] if g[i] else 0.0), -lim[i]), lim[i])
+                                          for i in range(3))
+            else:
+                lim = self._att._lim
+                self._rate_sp = tuple(min(max(sp.rates[i], -lim[i]), lim[i]) for i in range(3))
+                self._q_sp = tuple(q)
+            self._thrust_sp = thrust
+            return self._rate_step(w, dt, landed, thrust)
+        # AUTO modes
+        nav = self._nav
+        if landed and cm.sub != _TAKEOFF:
+            return self._idle(q)        # on the ground in Hold / after touchdown: motors at idle
+        self._pos_acc += dt
+        if self._pos_acc >= self._pos_period - 1e-9:
+            pdt = self._pos_acc if math.isfinite(self._pos_acc) else self._pos_period
+            self._pos_acc = 0.0
+            sp = nav.sp
+            o = self._pos.update(pdt, p, v, self._vdot, sp.pos, sp.vel, (math.nan,) * 3, sp.yaw)
+            thrust = o.thrust
+            if sp.landing and self._ld.ground_contact:
+                thrust = 0.0              # touched down: cut thrust so the detector can confirm (PX4)
+                self._pos.reset_integral()
+            self._thrust_sp = thrust
+            if o.q_sp != self._q_sp:
+                self._q_sp = o.q_sp
+                self._att.set_attitude_setpoint(o.q_sp, 0.0)
+        self._att_acc += dt
+        if self._att_acc >= self._att_period - 1e-9:
+            self._att_acc = 0.0
+            self._rate_sp = self._att.update(q)
+        return self._rate_step(w, dt, landed, self._thrust_sp)
+
+    def _rate_step(self, w, dt, landed, thrust) -> tuple[float, float, float, float]:
+        rc = self._rate
+        tq = rc.update(w, self._rate_sp, self._wdot, dt, landed)
+        t0 = min(max(tq[0], -1.0), 1.0)
+        t1 = min(max(tq[1], -1.0), 1.0)
+        t2 = min(max(tq[2], -1.0), 1.0)
+        rc.set_saturation_status((t0 >= 1.0, t1 >= 1.0, t2 >= 1.0), (t0 <= -1.0, t1 <= -1.0, t2 <= -1.0))
+        if not (math.isfinite(t0) and math.isfinite(t1) and math.isfinite(t2)):
+            t0 = t1 = t2 = 0.0          # never publish non-finite torque (PX4 zeroes it too)
+            rc.reset_integral()
+        return (t0, t1, t2, min(max(thrust, 0.0), 1.0))
+
+    # ------------------------------------------------------------------ outputs
+    @property
+    def armed(self) -> bool:
+        return self._cm.armed
+
+    @property
+    def main_mode(self) -> int:
+        return self._cm.main
+
+    @property
+    def sub_mode(self) -> int:
+        return self._cm.sub
+
+    @property
+    def custom_mode(self) -> int:
+        """PX4 custom_mode word: main << 16 | sub << 24."""
+        return custom_mode(self._cm.main, self._cm.sub)
+
+    @property
+    def mode_name(self) -> str:
+        """PX4 mode name, e.g. 'AUTO.LOITER', 'OFFBOARD'."""
+        return self._cm.mode_name
+
+    @property
+    def base_mode(self) -> int:
+        """HEARTBEAT base_mode as PX4 encodes it."""
+        b = mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+        if self._cm.armed:
+            b |= mav.MAV_MODE_FLAG_SAFETY_ARMED
+        if self._cm.main in (_AUTO, _OFFBOARD):
+            b |= _AUTO_FLAGS
+        return b
+
+    @property
+    def system_status(self) -> int:
+        """MAV_STATE_STANDBY (disarmed), ACTIVE (armed), CRITICAL (failsafe), EMERGENCY (battery)."""
+        cm = self._cm
+        if not cm.armed:
+            return mav.MAV_STATE_STANDBY
+        if cm.battery >= 3 and cm.failsafe:
+            return mav.MAV_STATE_EMERGENCY
+        return mav.MAV_STATE_CRITICAL if cm.failsafe else mav.MAV_STATE_ACTIVE
+
+    @property
+    def failsafe(self) -> bool:
+        """A failsafe action (offboard loss, battery) is in effect."""
+        return self._cm.failsafe
+
+    @property
+    def landed_state(self) -> int:
+        """MAV_LANDED_STATE_ON_GROUND / TAKEOFF / IN_AIR / LANDING."""
+        cm = self._cm
+        if self._ld.landed:
+            return mav.MAV_LANDED_STATE_ON_GROUND
+        if cm.armed and cm.main == _AUTO:
+            if cm.sub == _TAKEOFF:
+                return mav.MAV_LANDED_STATE_TAKEOFF
+            if self._nav.sp.landing and cm.sub in (_LAND, _RTL):
+                return mav.MAV_LANDED_STATE_LANDING
+        return mav.MAV_LANDED_STATE_IN_AIR
+
+    @property
+    def home_ned(self) -> np.ndarray:
+        """Home position NED [m] (set at arming; the first position until then)."""
+        h = self._cm.home if self._cm.home is not None else self._cm.pos
+        return np.array(h, dtype=float)
+
+    @property
+    def home_set(self) -> bool:
+        """Whether a home has been set (arming or DO_SET_HOME)."""
+        return self._cm.home is not None
+
+    @property
+    def offboard_active(self) -> bool:
+        """In OFFBOARD mode."""
+        return self._cm.main == _OFFBOARD
+
+    @property
+    def offboard_available(self) -> bool:
+        """Setpoints are streaming fast enough to enter OFFBOARD (at the last update's time)."""
+        return self._wd.available(self._cm._t_cmd)
+
+    @property
+    def attitude_target(self) -> tuple[np.ndarray, np.ndarray, float]:
+        """(q_sp (4,) FRD→NED, body-rate setpoint FRD (3,) [rad/s], thrust 0..1) for ATTITUDE_TARGET."""
+        return np.array(self._q_sp, dtype=float), np.array(self._rate_sp, dtype=float), float(self._thrust_sp)
+
+    @property
+    def battery_remaining(self) -> float:
+        return self._cm.battery_remaining
+
+    def drain_statustext(self) -> list[tuple[int, str]]:
+        """(MAV_SEVERITY_*, text) queued since the last call."""
+        return self._cm.drain_statustext()
+
+    def sys_status_sensors(self) -> tuple[int, int, int]:
+        """(present, enabled, health) bitmasks for SYS_STATUS (MAV_SYS_STATUS_SENSOR_*)."""
+        cm = self._cm
+        present = _SENSORS | _CONTROL | _MOTORS | _BATTERY | _PREARM
+        enabled = _SENSORS | _BATTERY | _PREARM
+        if cm.armed:
+            enabled |= _MOTORS
+            if cm.main == _AUTO:
+                enabled |= _CONTROL
+            elif cm.main == _OFFBOARD and isinstance(self._sp, AttitudeSetpoint):
+                enabled |= (mav.MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL
+                            | mav.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION)
+        health = _SENSORS | _CONTROL | _MOTORS
+        if cm.battery < 2:
+            health |= _BATTERY
+        if cm.armed or cm.prearm_ok:
+            health |= _PREARM
+        return present, enabled, health
+
+    def status(self) -> dict[str, float | list[float] | bool | int]:
+        """Internals for logging (JSON-able): setpoints, integrators, land-detector stages."""
+        return {
+            "mode": self.mode_name, "armed": self.armed, "failsafe": self._cm.failsafe,
+            "landed": self._ld.landed, "maybe_landed": self._ld.maybe_landed,
+            "ground_contact": self._ld.ground_contact,
+            "q_sp": list(self._q_sp), "rate_sp": list(self._rate_sp), "thrust_sp": self._thrust_sp,
+            "rate_integrator": list(self._rate.status().integrator),
+            "vel_integrator": list(self._pos.integral),
+            "pos_sp": list(self._nav.sp.pos), "vel_sp": list(self._nav.sp.vel),
+            "wrench_norm": list(self._out),
+        }

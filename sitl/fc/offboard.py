@@ -1,0 +1,149 @@
+"""Offboard setpoints: validation, the last valid setpoint, and the stream watchdog.
+
+PX4 semantics (DESIGN §5): OFFBOARD may be entered only while setpoints stream faster than 2 Hz
+(here: at least ``MIN_COUNT`` setpoints in the last ``WINDOW_S`` and the newest younger than
+COM_OF_LOSS_T); in OFFBOARD, no setpoint for COM_OF_LOSS_T means "offboard lost" and the
+commander takes the COM_OBL_RC_ACT action. The last valid setpoint holds until then.
+
+Setpoints (body FRD, world NED, quaternions (w, x, y, z) FRD→NED):
+
+- SET_ACTUATOR_CONTROL_TARGET group 0 (PX4 ≤ v1.13, legacy profile): controls[0..2] torque
+  normalised −1..1, controls[3] thrust 0..1, output directly; controls[4..7] are ignored.
+- SET_ATTITUDE_TARGET: type_mask bits 0–2 ignore body roll/pitch/yaw rate, bit 6 ignore thrust,
+  bit 7 ignore attitude. With attitude, given rates are feed-forward; without, they are the rate
+  setpoint (ignored axes 0). Ignored fields are not validated (clients send NaN or zeros there).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+
+__all__ = ["ActuatorSetpoint", "AttitudeSetpoint", "OffboardWatchdog", "parse_actuator_setpoint",
+           "parse_attitude_setpoint", "IGNORE_ROLL_RATE", "IGNORE_PITCH_RATE", "IGNORE_YAW_RATE",
+           "IGNORE_THRUST", "IGNORE_ATTITUDE", "MIN_COUNT", "WINDOW_S"]
+
+IGNORE_ROLL_RATE = 1 << 0     # ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE
+IGNORE_PITCH_RATE = 1 << 1
+IGNORE_YAW_RATE = 1 << 2
+IGNORE_THRUST = 1 << 6
+IGNORE_ATTITUDE = 1 << 7
+
+MIN_COUNT = 2      # setpoints within WINDOW_S for "streaming" (> 2 Hz)
+WINDOW_S = 1.0     # s
+_Q_NORM_TOL = 0.1  # | ‖q‖ − 1 | above this is rejected (not a quaternion someone meant)
+
+
+@dataclass(frozen=True, slots=True)
+class ActuatorSetpoint:
+    """Normalised wrench from msg 139: torque FRD −1..1 (3,), thrust 0..1."""
+    t: float
+    torque: tuple[float, float, float]
+    thrust: float
+
+
+@dataclass(frozen=True, slots=True)
+class AttitudeSetpoint:
+    """Decoded msg 82. ``q`` None when attitude is ignored; ``thrust`` None when ignored."""
+    t: float
+    q: tuple[float, float, float, float] | None          # unit, FRD→NED
+    rates: tuple[float, float, float]                    # rad/s FRD (0 where ignored)
+    rates_given: tuple[bool, bool, bool]
+    thrust: float | None                                 # 0..1
+
+
+def _finite(*xs: float) -> bool:
+    return all(math.isfinite(x) for x in xs)
+
+
+def parse_actuator_setpoint(t: float, controls) -> ActuatorSetpoint | None:
+    """Validated msg-139 group-0 setpoint, or None (non-finite, |torque| > 1, thrust ∉ [0, 1], < 4 values)."""
+    try:
+        c = [float(controls[i]) for i in range(4)]
+    except (TypeError, ValueError, IndexError):
+        return None
+    if not _finite(*c) or max(abs(c[0]), abs(c[1]), abs(c[2])) > 1.0 or not (0.0 <= c[3] <= 1.0):
+        return None
+    return ActuatorSetpoint(float(t), (c[0], c[1], c[2]), c[3])
+
+
+def parse_attitude_setpoint(t: float, type_mask: int, q, body_rates_frd, thrust: float) -> AttitudeSetpoint | None:
+    """Validated msg-82 setpoint per PX4's type_mask rules, or None.
+
+    Rejected: non-finite used fields, non-unit quaternion (|‖q‖ − 1| > 0.1), thrust outside [0, 1],
+    and a mask that ignores attitude and all three rates (nothing to control).
+    """
+    m = int(type_mask)
+    use_att = not (m & IGNORE_ATTITUDE)
+    given = (not (m & IGNORE_ROLL_RATE), not (m & IGNORE_PITCH_RATE), not (m & IGNORE_YAW_RATE))
+    if not use_att and not any(given):
+        return None
+    qq = None
+    try:
+        if use_att:
+            w, x, y, z = (float(c) for c in q)
+            if not _finite(w, x, y, z):
+                return None
+            n = math.sqrt(w * w + x * x + y * y + z * z)
+            if abs(n - 1.0) > _Q_NORM_TOL:
+                return None
+            qq = (w / n, x / n, y / n, z / n)
+        r = [0.0, 0.0, 0.0]
+        for i in range(3):
+            if given[i]:
+                r[i] = float(body_rates_frd[i])
+                if not math.isfinite(r[i]):
+                    return None
+        th = None
+        if not (m & IGNORE_THRUST):
+            th = float(thrust)
+            if not (math.isfinite(th) and 0.0 <= th <= 1.0):
+                return None
+    except (TypeError, ValueError, IndexError):
+        return None
+    return AttitudeSetpoint(float(t), qq, (r[0], r[1], r[2]), given, th)
+
+
+class OffboardWatchdog:
+    """Arrival times of valid setpoints → "available" (may enter OFFBOARD) and "lost".
+
+    Parameters
+    ----------
+    loss_timeout : float
+        COM_OF_LOSS_T [s]; settable through the attribute of the same name.
+    """
+
+    __slots__ = ("loss_timeout", "_times", "t_last")
+
+    def __init__(self, loss_timeout: float) -> None:
+        self.loss_timeout = float(loss_timeout)
+        self._times: deque[float] = deque(maxlen=64)
+        self.t_last = -math.inf
+
+    def on_setpoint(self, t: float) -> None:
+        """Record a valid setpoint received at ``t`` [s]."""
+        self._times.append(t)
+        self.t_last = t
+
+    def available(self, t: float) -> bool:
+        """Streaming: ≥ MIN_COUNT setpoints in (t − WINDOW_S, t] and the newest younger than COM_OF_LOSS_T."""
+        if t - self.t_last > self.loss_timeout:
+            return False
+        n = 0
+        for ts in reversed(self._times):
+            if t - ts >= WINDOW_S:
+                break
+            n += 1
+            if n >= MIN_COUNT:
+                return True
+        return False
+
+    def lost(self, t: float) -> bool:
+        """No setpoint for more than COM_OF_LOSS_T (also true before the first one)."""
+        return t - self.t_last > self.loss_timeout
+
+    def reset(self) -> None:
+        """Forget all arrivals."""
+        self._times.clear()
+        self.t_last = -math.inf
