@@ -175,7 +175,8 @@ def fly(opts: FlightOptions) -> FlightResult:
     tmpdir = tempfile.mkdtemp(prefix="companion-")
     own_log = os.path.join(tmpdir, "companion.mcap") if (log_path and opts.connect is None) else log_path
     sitl_log = os.path.join(tmpdir, "sitl.mcap") if (log_path and opts.connect is None) else None
-    meta = {"flight": {"scenario": scenario.name, "scenario_sha256": scenario.sha256,
+    meta = {"recording": {"role": "companion"},
+            "flight": {"scenario": scenario.name, "scenario_sha256": scenario.sha256,
                        "controller": ctrl_name, "mode": mode, "seed": str(seed),
                        "lockstep": str(opts.lockstep), "rate_hz": str(rate_hz)},
             "companion": {"json": json.dumps(scenario.companion)}}
@@ -205,7 +206,14 @@ def fly(opts: FlightOptions) -> FlightResult:
         client.command_blocking(mav.MAV_CMD_SET_MESSAGE_INTERVAL, mav.MAVLINK_MSG_ID_ODOMETRY, 1e6 / rate_hz)
 
         phase = "prestream"
-        n_pre = 0
+        last_state_us = -1
+        last_cmd = None
+
+        def encode(cmd, t_us):
+            if isinstance(cmd, AttitudeCommand):
+                return attitude_setpoint(cmd, limits, t_us)
+            return actuator_setpoint(cmd, limits, t_us)
+        t_pre = None
         pc = None
         t0 = None
         traj = None
@@ -228,8 +236,15 @@ def fly(opts: FlightOptions) -> FlightResult:
                     rec.log(recording.t_ns, m.severity, client.statustext[-1], "sitl")
                 if mid != mav.MAVLINK_MSG_ID_ODOMETRY:
                     continue
-                state = state_from_odometry(m)
                 t_us = int(m.time_usec)
+                if t_us <= last_state_us:
+                    # a repeat (the lockstep clock waiting at t = 0) or a reordered datagram:
+                    # answer it so the SITL is never left waiting, but do not step anything
+                    client.send(encode(last_cmd, t_us) if last_cmd is not None
+                                else neutral_setpoint(mode, limits, t_us))
+                    continue
+                last_state_us = t_us
+                state = state_from_odometry(m)
                 t_fc = state.t
                 recording.t_ns = t_us * 1000
                 if rec is not None:
@@ -243,14 +258,9 @@ def fly(opts: FlightOptions) -> FlightResult:
                     c0 = time.perf_counter()
                     res = controller.step(state.t, state, ref)
                     step_times.append(time.perf_counter() - c0)
-                    cmd = res.command
-                    if isinstance(cmd, AttitudeCommand):
-                        sp = attitude_setpoint(cmd, limits, t_us)
-                        u = (cmd.thrust, 0.0, 0.0, 0.0)
-                    else:
-                        sp = actuator_setpoint(cmd, limits, t_us)
-                        u = (cmd.thrust, *cmd.torque)
-                    client.send(sp)
+                    cmd = last_cmd = res.command
+                    u = (cmd.thrust, 0.0, 0.0, 0.0) if isinstance(cmd, AttitudeCommand) else (cmd.thrust, *cmd.torque)
+                    client.send(encode(cmd, t_us))
                     it = res.internals
                     samples["t"].append(tr)
                     samples["p"].append(state.p)
@@ -269,6 +279,7 @@ def fly(opts: FlightOptions) -> FlightResult:
                         pc = None   # OFFBOARD accepted (take_result raises when refused)
                     if tr >= duration:
                         phase = "end"
+                        last_cmd = None
                         if airborne:
                             pc = client.command(mav.MAV_CMD_DO_SET_MODE, mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
                                                 MainMode.AUTO, AutoSubMode.LOITER)
@@ -279,8 +290,8 @@ def fly(opts: FlightOptions) -> FlightResult:
 
                 client.send(neutral_setpoint(mode, limits, t_us, state))
                 if phase == "prestream":
-                    n_pre += 1
-                    if n_pre >= PRESTREAM_S * rate_hz:
+                    t_pre = state.t if t_pre is None else t_pre
+                    if state.t - t_pre >= PRESTREAM_S:
                         if armed:
                             phase = "offboard"
                         else:

@@ -39,6 +39,7 @@ class Motor:
     tau_up_s: float = field(range=(1e-4, 1.0))       # s      first-order time constant, spinning up
     tau_down_s: float = field(range=(1e-4, 1.0))     # s      spinning down
     kv_rad_per_volt: float = field(range=(1.0, 1e4)) # rad/s/V  no-load speed per volt: caps ω by battery
+    efficiency: float = field(0.7, range=(0.05, 1.0))  # shaft power / electrical power (motor × ESC)
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -60,6 +61,7 @@ class Battery:
     internal_resistance: float = field(range=(0.0, 1.0))   # Ω, whole pack
     soc0: float = field(1.0, range=(0.0, 1.0))             # initial state of charge
     v_critical_cell: float = field(3.6, range=(2.5, 4.2))  # FC lands below this (BAT_CRIT_THR-like)
+    avionics_current: float = field(0.5, range=(0.0, 50.0))  # A, FC + companion + receivers, always drawn
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)

@@ -184,12 +184,16 @@ class Runner:
         end_us = None if self.opts.duration_s is None else timebase.us_from_s(self.opts.duration_s)
         frozen_deadline = time.monotonic() + self.opts.lockstep_hold_s
         tick = 0
+        est = None
         fc.set_battery(veh.battery_voltage / cells, veh.battery_remaining)
         self.pacer.rebase(0)
         try:
             while not self.stop:
                 self._poll()
-                est = veh.estimate()
+                if self.mode is not ClockMode.FROZEN or est is None:
+                    # one estimate per tick of sim time: while frozen no noise is drawn, so
+                    # the wall time spent waiting for a client cannot change the run
+                    est = veh.estimate()
                 self.builder.set_tick(self.t_us, est)
                 if self.mode is ClockMode.FROZEN:
                     # t stays 0: stream by wall clock until a client answers a state message.

@@ -24,13 +24,16 @@ class SitlProcess:
         self.proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=self.stderr)
         self.mav = self.client.mav
         self.latest: dict[str, object] = {}
+        self.backlog: list = []        # received but not yet consumed by wait_for
 
     def err(self) -> str:
         self.stderr.seek(0)
         return self.stderr.read().decode(errors="replace")
 
-    def recv(self, timeout: float = 0.1):
-        """Messages that arrived within ``timeout`` s (latest of each type kept in ``latest``)."""
+    def recv(self, timeout: float = 0.1, early: bool = False):
+        """Messages that arrived within ``timeout`` s (latest of each type kept in ``latest``).
+
+        ``early``: return as soon as something arrived and the socket is drained."""
         out = []
         deadline = time.monotonic() + timeout
         while True:
@@ -40,16 +43,21 @@ class SitlProcess:
                     self.latest[m.get_type()] = m
                     out.append(m)
                 continue
-            if time.monotonic() >= deadline:
+            if time.monotonic() >= deadline or (early and out):
                 return out
             self.client.select(min(0.01, max(0.0, deadline - time.monotonic())))
 
     def wait_for(self, pred, timeout: float, what: str):
-        """First message satisfying ``pred`` within ``timeout`` s, else AssertionError naming ``what``."""
+        """First message satisfying ``pred`` within ``timeout`` s, else AssertionError naming ``what``.
+
+        Messages after the match in the same batch are kept for the next call."""
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
-            for m in self.recv(0.05):
+            batch = self.backlog + self.recv(0.05)
+            self.backlog = []
+            for i, m in enumerate(batch):
                 if pred(m):
+                    self.backlog = batch[i + 1:]
                     return m
             assert self.proc.poll() is None, f"SITL exited while waiting for {what}: {self.err()[-1500:]}"
         raise AssertionError(f"timed out after {timeout} s waiting for {what}")

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import struct
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -19,9 +20,20 @@ OFFBOARD = (mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, MainMode.OFFBOARD, 0)
 IGNORE_RATES = 0b111
 
 
+CALM = str(Path(__file__).resolve().parents[1] / "data" / "calm.toml")
+
+
 @pytest.fixture
 def sitl():
     s = SitlProcess(scenario="delivery")
+    yield s
+    s.close()
+
+
+@pytest.fixture
+def calm_sitl():
+    """No disturbance, wind or noise: open-loop responses show only the commanded input."""
+    s = SitlProcess(scenario=CALM)
     yield s
     s.close()
 
@@ -70,18 +82,21 @@ def test_offboard_refused_before_streaming_accepted_after(sitl):
 
 def test_climbs_on_thrust_above_hover_in_attitude_mode(sitl):
     sitl.wait_type("HEARTBEAT", 2.0)
+    aq = sitl.wait_type("ATTITUDE_QUATERNION")
+    q = [aq.q1, aq.q2, aq.q3, aq.q4]                      # hold the attitude it has on the pad
     _arm(sitl)
-    _stream_attitude(sitl, 0.0, 0.6)
+    _stream_attitude(sitl, 0.0, 0.6, q)
     assert sitl.command(mav.MAV_CMD_DO_SET_MODE, *OFFBOARD).result == mav.MAV_RESULT_ACCEPTED
     z0 = sitl.wait_type("LOCAL_POSITION_NED").z
-    msgs = _stream_attitude(sitl, 0.75, 2.0)
+    msgs = _stream_attitude(sitl, 0.75, 2.0, q)
     z = [m.z for m in msgs if m.get_type() == "LOCAL_POSITION_NED"]
     # thrust 0.75 of 38 N against ~21 N weight: ≥ 1 m up (NED z negative) in 2 s
     assert z[-1] < z0 - 1.0, (z0, z[-5:])
 
 
 @pytest.mark.parametrize("axis,field", [(0, "rollspeed"), (1, "pitchspeed"), (2, "yawspeed")])
-def test_positive_torque_rotates_positive_frd(sitl, axis, field):
+def test_positive_torque_rotates_positive_frd(calm_sitl, axis, field):
+    sitl = calm_sitl
     # GIVEN the vehicle hovering-ish in offboard actuator mode (thrust near hover, free of the ground)
     sitl.wait_type("HEARTBEAT", 2.0)
     _arm(sitl)
@@ -146,11 +161,10 @@ def test_param_list_set_and_echo(sitl):
     first = sitl.wait_type("PARAM_VALUE", 2.0)
     n = first.param_count
     seen = {first.param_index: first}
-    deadline = time.monotonic() + 5
-    while len(seen) < n and time.monotonic() < deadline:
-        for m in sitl.recv(0.1):
-            if m.get_type() == "PARAM_VALUE":
-                seen[m.param_index] = m
+    while len(seen) < n:
+        m = sitl.wait_type("PARAM_VALUE", 2.0)
+        assert m.param_count == n
+        seen[m.param_index] = m
     assert sorted(seen) == list(range(n))
     names = {m.param_id for m in seen.values()}
     assert {"COM_OF_LOSS_T", "COM_OBL_RC_ACT", "MPC_THR_HOVER"} <= names

@@ -1,0 +1,59 @@
+"""Li-Po pack: state of charge, open-circuit voltage curve, internal resistance (sag).
+
+V_oc = cells · (v_empty + (v_full − v_empty) · s(SoC)), s a typical Li-Po discharge shape
+(table below, normalised: 0 at empty, 1 at full); V = V_oc − I R; SoC̊ = −I / capacity.
+The loaded voltage is what the motors see (``MotorModel.step``: ω ≤ kv·V).
+"""
+
+from __future__ import annotations
+
+__all__ = ["BatteryModel"]
+
+# Typical Li-Po cell OCV [V] at SoC 0, 0.1, ..., 1.0 (3.27 V at 0 %, 4.20 V at 100 %), normalised.
+_OCV = (3.27, 3.69, 3.73, 3.77, 3.80, 3.84, 3.87, 3.95, 4.02, 4.11, 4.20)
+_SHAPE = tuple((v - _OCV[0]) / (_OCV[-1] - _OCV[0]) for v in _OCV)
+
+
+class BatteryModel:
+    """Parameters: cells, capacity_mah, v_full_cell, v_empty_cell, internal_resistance [Ω], soc0.
+
+    Attributes
+    ----------
+    voltage : float [V] under load; current : float [A]; remaining : float SoC 0..1;
+    v_oc : float [V] open circuit.
+    """
+
+    def __init__(self, *, cells: int, capacity_mah: float, v_full_cell: float, v_empty_cell: float,
+                 internal_resistance: float, soc0: float = 1.0) -> None:
+        self.cells = int(cells)
+        self.capacity_as = capacity_mah * 3.6      # A·s
+        self.v_full = float(v_full_cell)
+        self.v_empty = float(v_empty_cell)
+        self.r = float(internal_resistance)
+        self.remaining = float(soc0)
+        self.current = 0.0
+        self.v_oc = self.open_circuit(self.remaining)
+        self._soc_oc = self.remaining
+        self.voltage = self.v_oc
+
+    def open_circuit(self, soc: float) -> float:
+        """Pack open-circuit voltage [V] at state of charge ``soc``."""
+        s = 0.0 if soc < 0.0 else (1.0 if soc > 1.0 else soc)
+        x = s * 10.0
+        i = int(x)
+        if i >= 10:
+            sh = 1.0
+        else:
+            sh = _SHAPE[i] + (x - i) * (_SHAPE[i + 1] - _SHAPE[i])
+        return self.cells * (self.v_empty + (self.v_full - self.v_empty) * sh)
+
+    def step(self, current: float, dt: float) -> None:
+        """Draw ``current`` [A] for ``dt`` [s]; updates SoC and the loaded voltage."""
+        self.current = current
+        soc = self.remaining - current * dt / self.capacity_as
+        self.remaining = soc = soc if soc > 0.0 else 0.0
+        if abs(soc - self._soc_oc) > 1e-5:     # OCV moves < 0.1 mV per 1e-5 SoC: refresh lazily
+            self.v_oc = self.open_circuit(soc)
+            self._soc_oc = soc
+        v = self.v_oc - current * self.r
+        self.voltage = v if v > 0.0 else 0.0

@@ -1,0 +1,104 @@
+"""The scenario's ``[sitl]`` table → frozen dataclasses (strict: unknown or bad keys raise).
+
+Shape of the table (every key but ``physics_rate_hz`` has a default; see the dataclasses)::
+
+    [sitl]
+    physics_rate_hz = 1000.0      # Hz, fixed-step RK4 (≥ 1 kHz)
+    ground = true                 # flat ground at the initial altitude (z_ned = 0 plane)
+    [sitl.initial]                # position_enu, euler_enu, velocity_enu, armed
+    [sitl.uncertainty]            # plant = nominal × factor: mass, inertia, drag, k_thrust, b_torque
+    [sitl.disturbance]            # enabled, torque_is_acceleration, scale
+    [sitl.wind]                   # steady_enu, turbulence ("none" | "dryden"), turbulence_intensity, …
+    [sitl.sensors]                # noiseless, position_std, velocity_std, attitude_std_deg, gyro_std, accel_std
+    [sitl.ground_contact]         # friction
+    [sitl.fc]                     # PX4 parameter overrides {name: value}, read by the FC
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+from mavlink_defs.config import ConfigError, field, from_mapping
+
+__all__ = [
+    "SitlConfig", "Initial", "Uncertainty", "Disturbance", "Wind", "Sensors", "GroundContact",
+    "load_sitl_config", "sitl_config_from_mapping",
+]
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class Initial:
+    """Initial state, in the controllers' ENU/FLU convention (converted at the plant's edge)."""
+    position_enu: tuple[float, float, float] = field((0.0, 0.0, 0.0), range=(-1e5, 1e5))   # m
+    euler_enu: tuple[float, float, float] = field((0.0, 0.0, 0.0), range=(-7.0, 7.0))      # rad (ρ, χ, η) of FLU→ENU
+    velocity_enu: tuple[float, float, float] = field((0.0, 0.0, 0.0), range=(-100.0, 100.0))  # m/s
+    armed: bool = False            # the FC starts armed (airborne paper start)
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class Uncertainty:
+    """Plant parameter = nominal vehicle parameter × factor (the controller keeps the nominal)."""
+    mass: float = field(1.0, range=(0.5, 2.0))
+    inertia: float = field(1.0, range=(0.5, 2.0))
+    drag: float = field(1.0, range=(0.0, 3.0))       # all drag coefficients (linear, rotational, quadratic)
+    k_thrust: float = field(1.0, range=(0.5, 2.0))
+    b_torque: float = field(1.0, range=(0.5, 2.0))
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class Disturbance:
+    """The paper's δa (N, world z-up) and δb (body) of Remark 10."""
+    enabled: bool = False
+    torque_is_acceleration: bool = False   # True: δb read as rad/s² and multiplied by the true J
+    scale: float = field(1.0, range=(0.0, 10.0))   # multiplies δa and δb (1 = the paper's values)
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class Wind:
+    steady_enu: tuple[float, float, float] = field((0.0, 0.0, 0.0), range=(-50.0, 50.0))  # m/s
+    turbulence: str = field("none", choices=("none", "dryden"))
+    turbulence_intensity: float = field(0.0, range=(0.0, 10.0))    # m/s σ_u (longitudinal) at the ref. altitude
+    turbulence_altitude: float = field(6.0, range=(1.0, 300.0))    # m, altitude the Dryden scales are taken at
+    min_airspeed: float = field(1.0, range=(0.1, 50.0))            # m/s, V floor of the Dryden filters (hover)
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class Sensors:
+    """White noise on the EKF-like output (``noiseless = true`` reports truth)."""
+    noiseless: bool = False
+    position_std: float = field(0.015, range=(0.0, 10.0))      # m
+    velocity_std: float = field(0.02, range=(0.0, 10.0))       # m/s
+    attitude_std_deg: float = field(0.2, range=(0.0, 20.0))    # deg, per axis (small rotation)
+    gyro_std: float = field(0.003, range=(0.0, 1.0))           # rad/s
+    accel_std: float = field(0.05, range=(0.0, 10.0))          # m/s², specific force
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class GroundContact:
+    friction: float = field(0.8, range=(0.0, 5.0))   # Coulomb μ of the landing gear on the pad
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class SitlConfig:
+    physics_rate_hz: float = field(range=(1000.0, 100000.0))   # Hz, fixed-step RK4
+    ground: bool = True
+    initial: Initial = field(default_factory=Initial)
+    uncertainty: Uncertainty = field(default_factory=Uncertainty)
+    disturbance: Disturbance = field(default_factory=Disturbance)
+    wind: Wind = field(default_factory=Wind)
+    sensors: Sensors = field(default_factory=Sensors)
+    ground_contact: GroundContact = field(default_factory=GroundContact)
+    fc: dict[str, float] = field(default_factory=dict)        # PX4 parameter overrides for the FC
+
+
+def sitl_config_from_mapping(data: dict[str, Any], *, file: str = "<data>") -> SitlConfig:
+    """Validate a raw ``[sitl]`` mapping; raises ``ConfigError`` naming file and key."""
+    if not isinstance(data, dict):
+        raise ConfigError(file, "sitl", data, "must be a table")
+    return from_mapping(SitlConfig, data, file=file, prefix="sitl.")
+
+
+def load_sitl_config(scenario) -> SitlConfig:
+    """``[sitl]`` of a ``mavlink_defs.scenario.Scenario`` → ``SitlConfig``; raises ``ConfigError``."""
+    return sitl_config_from_mapping(scenario.sitl, file=str(scenario.path))

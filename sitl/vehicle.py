@@ -1,0 +1,289 @@
+"""The simulated vehicle: plant + actuators + environment + sensors, advanced one physics step at a time.
+
+``SimVehicle`` is what the SITL runner, the FC tests and the in-process harness drive. It picks
+the plant from ``vehicle.model`` ("euler": the paper's eq. 1; "quaternion": 6-DoF body) and the
+actuator path from ``vehicle.actuators`` ("ideal": wrench applied as commanded; "esc_motor":
+mixer → ESC → motor → rotor with battery). The plant's parameters are the vehicle's nominal ones
+× ``[sitl.uncertainty]``; the mixer keeps the nominal model (it is the FC's).
+
+Frames at this edge: NED world, FRD body, quaternion (w, x, y, z) FRD→NED; SI units.
+The scenario's initial state is ENU/FLU and converted here with ``mavlink_defs.frames``.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from mavlink_defs import frames
+from sitl.actuators.chain import EscMotorChain
+from sitl.actuators.ideal import IdealActuators
+from sitl.config import SitlConfig, load_sitl_config
+from sitl.environment.disturbances import PaperDisturbance
+from sitl.environment.wind import WindModel
+from sitl.plant.base import GRAVITY, euler_from_q_f, rotate_inv_f
+from sitl.plant.paper_model import EulerModel
+from sitl.plant.rigid_body import QuadRigidBody
+from sitl.sensors import Estimate, SensorModel
+
+__all__ = ["SimVehicle", "Estimate"]
+
+
+class _NoBattery:
+    """Stand-in for vehicles without a battery table (ideal actuators): a full 3S pack, no load."""
+    voltage = 12.6
+    current = 0.0
+    remaining = 1.0
+
+    def step(self, current: float, dt: float) -> None:  # noqa: D102
+        return None
+
+
+class SimVehicle:
+    """One simulated quadrotor.
+
+    Parameters
+    ----------
+    scenario : mavlink_defs.scenario.Scenario
+    cfg : SitlConfig or None
+        The scenario's ``[sitl]`` table; loaded from ``scenario`` when None.
+    rng : np.random.Generator or None
+        Parent stream; independent child streams are spawned for wind and sensors (so adding a
+        noise source does not shift the others). None: ``default_rng(scenario.run.seed)``.
+
+    Attributes
+    ----------
+    dt : float [s], physics step 1 / physics_rate_hz.
+    t : float [s], sim time since boot (= steps × dt, no accumulated rounding).
+    mass : float [kg], true current mass.
+    """
+
+    def __init__(self, scenario, cfg: SitlConfig | None = None, rng: np.random.Generator | None = None) -> None:
+        if cfg is None:
+            cfg = load_sitl_config(scenario)
+        if rng is None:
+            rng = np.random.default_rng(scenario.run.seed)
+        self.scenario = scenario
+        self.cfg = cfg
+        veh = self.vehicle = scenario.vehicle
+        unc = cfg.uncertainty
+        self.dt = 1.0 / cfg.physics_rate_hz
+        self._n = 0
+        self.t = 0.0
+        self._held = False
+        wind_rng, sensor_rng = rng.spawn(2)
+
+        # true plant parameters = nominal × uncertainty factor
+        self.mass0 = veh.mass * unc.mass
+        self.payload_mass = veh.payload_mass * unc.mass
+        self.payload_attached = veh.payload_mass > 0.0
+        J = tuple(i * unc.inertia for i in veh.inertia)
+        dl = tuple(c * unc.drag for c in veh.drag.linear)
+        dr = tuple(c * unc.drag for c in veh.drag.rotational)
+        dq = tuple(c * unc.drag for c in veh.drag.quadratic)
+        self.k_true = veh.k_thrust * unc.k_thrust
+        self.b_true = veh.b_torque * unc.b_torque
+        self.inertia_true = J
+        self.disturbance = PaperDisturbance(enabled=cfg.disturbance.enabled, inertia=J,
+                                            torque_is_acceleration=cfg.disturbance.torque_is_acceleration,
+                                            scale=cfg.disturbance.scale)
+        ini = cfg.initial
+        p_ned = tuple(frames.ned_from_enu(ini.position_enu).tolist())
+        v_ned = tuple(frames.ned_from_enu(ini.velocity_enu).tolist())
+        q0 = frames.q_ned_frd_from_enu_flu(frames.quat_from_euler(ini.euler_enu))
+        if veh.model == "euler":
+            self.plant = EulerModel(mass=self.mass0, inertia=J, drag_linear=dl, drag_rotational=dr,
+                                    drag_quadratic=dq, disturbance=self.disturbance, ground=cfg.ground,
+                                    p_enu=ini.position_enu, v_enu=ini.velocity_enu, euler=ini.euler_enu)
+        else:
+            self.plant = QuadRigidBody(mass=self.mass0, inertia=J, drag_linear=dl, drag_rotational=dr,
+                                       drag_quadratic=dq, disturbance=self.disturbance, ground=cfg.ground,
+                                       friction=cfg.ground_contact.friction, p_ned=p_ned, v_ned=v_ned,
+                                       q=tuple(q0.tolist()))
+        self.wind = WindModel(steady_enu=cfg.wind.steady_enu, turbulence=cfg.wind.turbulence,
+                              sigma_u=cfg.wind.turbulence_intensity, altitude=cfg.wind.turbulence_altitude,
+                              min_airspeed=cfg.wind.min_airspeed, dt=self.dt, rng=wind_rng)
+        self.sensors = SensorModel(cfg.sensors, sensor_rng)
+
+        self.ideal = veh.actuators == "ideal"
+        if self.ideal:
+            wmax = veh.motor.omega_max if veh.motor is not None else math.inf
+            self.act = IdealActuators(thrust_max=veh.limits.thrust_max, torque_max=veh.limits.torque_max,
+                                      k=self.k_true, b=self.b_true, arm=veh.arm_length,
+                                      rotor_inertia=veh.rotor_inertia, omega_max=wmax)
+            self.battery = _NoBattery()
+            if ini.armed:   # airborne start: the commanded wrench is unknown until the first step
+                self.act.update(0.0, 0.0, 0.0, 0.0, True)
+        else:
+            self.act = EscMotorChain(veh, k_true=self.k_true, b_true=self.b_true, dt=self.dt)
+            self.battery = self.act.battery
+            if ini.armed and not self.plant.on_ground:
+                self.act.set_hover(self.mass0 * GRAVITY)
+        self._quat = isinstance(self.plant, QuadRigidBody)
+        self._x_prev = None                 # plant state before the last step (None: none / held)
+
+    # ---------------------------------------------------------------- stepping
+    def step(self, wrench_norm, armed: bool) -> None:
+        """Advance one ``dt`` with normalised [roll, pitch, yaw torque FRD (−1..1), thrust (0..1)].
+
+        Normalisation by ``vehicle.limits`` (``mavlink_defs.actuator_norm``). Values are clipped to
+        their ranges; any non-finite entry makes the whole command a zero wrench. Disarmed: zero
+        wrench (ideal) or rotors spinning down to 0 (esc_motor).
+        """
+        try:
+            if type(wrench_norm) is not list:
+                wrench_norm = wrench_norm.tolist() if hasattr(wrench_norm, "tolist") else list(wrench_norm)
+            c0, c1, c2, c3 = wrench_norm
+            c0 = float(c0)
+            c1 = float(c1)
+            c2 = float(c2)
+            c3 = float(c3)
+        except (TypeError, ValueError):
+            c0 = c1 = c2 = c3 = 0.0
+        # NaN fails every comparison, ±inf fails the finite-range test: either zeroes the command
+        if not (-1e300 < c0 < 1e300 and -1e300 < c1 < 1e300 and -1e300 < c2 < 1e300 and -1e300 < c3 < 1e300):
+            c0 = c1 = c2 = c3 = 0.0
+        c0 = -1.0 if c0 < -1.0 else (1.0 if c0 > 1.0 else c0)
+        c1 = -1.0 if c1 < -1.0 else (1.0 if c1 > 1.0 else c1)
+        c2 = -1.0 if c2 < -1.0 else (1.0 if c2 > 1.0 else c2)
+        c3 = 0.0 if c3 < 0.0 else (1.0 if c3 > 1.0 else c3)
+        act = self.act
+        if self.ideal:
+            act.update(c0, c1, c2, c3, armed is True or bool(armed))
+        else:
+            act.update(c0, c1, c2, c3, armed is True or bool(armed), self._n)
+        self._advance(act.thrust, act.tx, act.ty, act.tz, act.h_rotor)
+
+    def step_wrench(self, thrust: float, torque_frd) -> None:
+        """Test API: apply thrust [N] along body −z and torque [N·m] FRD for one ``dt`` (no actuators)."""
+        tx, ty, tz = (float(c) for c in torque_frd)
+        self._advance(float(thrust), tx, ty, tz, 0.0)
+
+    def step_rotor_speeds(self, omega) -> None:
+        """Test API: rotor speeds (4,) [rad/s] held for one ``dt`` ("+" layout, eqs. 2–5 in FRD)."""
+        w1, w2, w3, w4 = (float(c) for c in omega)
+        k, b, l = self.k_true, self.b_true, self.vehicle.arm_length
+        s1, s2, s3, s4 = w1 * w1, w2 * w2, w3 * w3, w4 * w4
+        T = k * (s1 + s2 + s3 + s4)                     # eq. 2
+        tx = k * l * (s3 - s1)                          # eq. 3 (roll: FLU = FRD about x)
+        ty = k * l * (s2 - s4)                          # eq. 4, FRD: τy = −τχ
+        tz = b * (s1 + s3 - s2 - s4)                    # eq. 5, FRD: τz = −τη
+        self._advance(T, tx, ty, tz, self.vehicle.rotor_inertia * (-w1 + w2 - w3 + w4))
+
+    def _advance(self, T: float, tx: float, ty: float, tz: float, hz: float) -> None:
+        dt = self.dt
+        plant = self.plant
+        if not self._held:
+            x = plant.x
+            self._x_prev = x          # for the specific force (finite difference of v over the step)
+            wn, we, wd = self.wind.ned
+            plant.step(self.t, dt, T, tx, ty, tz, hz, wn, we, wd)
+        else:
+            self._x_prev = None
+        self.wind.step()
+        if not self.ideal:
+            self.act.after_step(dt)
+        n = self._n + 1
+        self._n = n
+        self.t = n * dt
+
+    # ---------------------------------------------------------------- outputs
+    def _specific_force_frd(self, q) -> tuple[float, float, float]:
+        """Specific force FRD [m/s²]: R(q)ᵀ (v̄̇ − g), v̄̇ the mean acceleration over the last step."""
+        x0 = self._x_prev
+        if x0 is None or self.plant.on_ground:
+            an = ae = ad = 0.0
+        else:
+            x1 = self.plant.x
+            idt = 1.0 / self.dt
+            if self._quat:
+                an, ae, ad = (x1[3] - x0[3]) * idt, (x1[4] - x0[4]) * idt, (x1[5] - x0[5]) * idt
+            else:   # Euler state is ENU
+                an, ae, ad = (x1[4] - x0[4]) * idt, (x1[3] - x0[3]) * idt, (x0[5] - x1[5]) * idt
+        return rotate_inv_f(q[0], q[1], q[2], q[3], an, ae, ad - GRAVITY)
+
+    def estimate(self) -> Estimate:
+        """EKF-like output (noisy unless ``[sitl.sensors] noiseless``) at the current ``t``."""
+        p, v, q, w = self.plant.ned_frd()
+        return self.sensors.measure(self.t, p, v, q, w, self._specific_force_frd(q), self.plant.on_ground)
+
+    def truth(self) -> dict[str, Any]:
+        """Ground truth as a JSON-able dict (NED/FRD, SI)."""
+        p, v, q, w = self.plant.ned_frd()
+        t = self.t
+        dist = self.disturbance.ned_frd(t)
+        act = self.act
+        return {
+            "t": t,
+            "p_ned": list(p), "v_ned": list(v), "q": list(q), "omega_frd": list(w),
+            "euler_ned": list(euler_from_q_f(*q)),
+            "accel_frd": list(self._specific_force_frd(q)),
+            "force_dist_ned": list(dist[0:3]), "torque_dist_frd": list(dist[3:6]),
+            "wind_ned": list(self.wind.ned),
+            "rotor_omega": [float(x) for x in act.rotor_omega],
+            "motor_cmd": [float(x) for x in act.motor_cmd],
+            "pwm_us": list(self.pwm_us()),
+            "battery_v": float(self.battery.voltage), "battery_a": float(self.battery.current),
+            "battery_soc": float(self.battery.remaining),
+            "mass": float(self.plant.mass),
+            "thrust": float(act.thrust), "torque_frd": [float(act.tx), float(act.ty), float(act.tz)],
+            "saturated": bool(act.saturated),
+            "unallocated": [float(x) for x in act.unallocated],
+            "on_ground": bool(self.plant.on_ground),
+            "held": self._held,
+        }
+
+    @property
+    def on_ground(self) -> bool:
+        """Truth-based contact with the ground."""
+        return bool(self.plant.on_ground)
+
+    @property
+    def battery_voltage(self) -> float:
+        """Pack voltage under load [V]."""
+        return float(self.battery.voltage)
+
+    @property
+    def battery_current(self) -> float:
+        """Pack current [A]."""
+        return float(self.battery.current)
+
+    @property
+    def battery_remaining(self) -> float:
+        """State of charge, 0..1."""
+        return float(self.battery.remaining)
+
+    def pwm_us(self) -> tuple[int, int, int, int]:
+        """SERVO_OUTPUT_RAW values [µs]: ESC outputs; ideal: derived from each rotor's thrust share."""
+        if self.ideal:
+            if self.act.thrust == 0.0 and self.act.motor_cmd == (0.0, 0.0, 0.0, 0.0):
+                return (1000, 1000, 1000, 1000)
+            return tuple(int(round(1000.0 + 1000.0 * u)) for u in self.act.motor_cmd)  # type: ignore[return-value]
+        return self.act.pwm_us()
+
+    def rotor_rpm(self) -> tuple[float, float, float, float]:
+        """Rotor speeds [rpm] (ESC_STATUS)."""
+        f = 60.0 / (2.0 * math.pi)
+        return tuple(float(w) * f for w in self.act.rotor_omega)  # type: ignore[return-value]
+
+    def release_payload(self) -> bool:
+        """Drop the payload (mass decreases by the true payload mass). Returns False if none left."""
+        if not self.payload_attached:
+            return False
+        self.payload_attached = False
+        self.plant.set_mass(self.mass0 - self.payload_mass)
+        return True
+
+    def hold(self, enabled: bool) -> None:
+        """Freeze the rigid-body state while enabled (``step`` still advances ``t`` and actuators)."""
+        self._held = bool(enabled)
+
+    @property
+    def held(self) -> bool:
+        return self._held
+
+    @property
+    def mass(self) -> float:
+        return float(self.plant.mass)
