@@ -39,6 +39,11 @@ __all__ = ["FlightOptions", "FlightResult", "fly", "default_log_path"]
 PRESTREAM_S = 0.5          # s of FC time of setpoints before arming/OFFBOARD (PX4 wants > 2 Hz)
 LAND_TIMEOUT_S = 60.0      # s of FC time for landing + auto-disarm
 SITL_START_TIMEOUT_S = 15.0
+# Streams a companion that reads ODOMETRY does not need on its link; turned off as a MAVROS or
+# MAVSDK user trims an onboard link, so the link carries what the control loop uses.
+QUIET_STREAMS = (mav.MAVLINK_MSG_ID_ATTITUDE, mav.MAVLINK_MSG_ID_ATTITUDE_QUATERNION,
+                 mav.MAVLINK_MSG_ID_HIGHRES_IMU, mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,
+                 mav.MAVLINK_MSG_ID_LOCAL_POSITION_NED)
 
 
 @dataclass
@@ -143,13 +148,13 @@ class _Recording:
 
 def _build(scenario: Scenario, opts: FlightOptions):
     from companion.config import load_companion_config
-    from companion.control.registry import make_controller
+    from companion.control.registry import controller_from_scenario
     ccfg = load_companion_config(scenario)
     name = opts.controller or ccfg.controller
     mode = opts.mode or ccfg.mode
     if mode not in ("actuator", "attitude"):
         raise ScenarioError(f"unknown mode {mode!r}: use actuator or attitude")
-    controller = make_controller(name, scenario, mode)
+    controller = controller_from_scenario(scenario, name, mode)
     return ccfg, name, mode, controller
 
 
@@ -189,7 +194,7 @@ def fly(opts: FlightOptions) -> FlightResult:
     else:
         url = opts.connect
     client = None
-    samples: dict[str, list] = {k: [] for k in ("t", "p", "p_d", "euler", "euler_d", "u", "phase", "d_hat1", "d_hat2")}
+    samples: dict[str, list] = {k: [] for k in ("t", "p", "p_d", "euler", "euler_d", "u", "phase")}
     step_times: list[float] = []
     completed = False
     t_fc = 0.0
@@ -204,6 +209,8 @@ def fly(opts: FlightOptions) -> FlightResult:
                 raise CompanionError(f"the SITL exited: {sitl.stderr_text().strip().splitlines()[-1:]}") from None
             raise
         client.command_blocking(mav.MAV_CMD_SET_MESSAGE_INTERVAL, mav.MAVLINK_MSG_ID_ODOMETRY, 1e6 / rate_hz)
+        for mid in QUIET_STREAMS:   # high-rate streams the controller does not read (ODOMETRY has it all)
+            client.command_blocking(mav.MAV_CMD_SET_MESSAGE_INTERVAL, mid, -1)
 
         phase = "prestream"
         last_state_us = -1
@@ -314,7 +321,7 @@ def fly(opts: FlightOptions) -> FlightResult:
                         raise CompanionError(f"landing did not finish within {LAND_TIMEOUT_S:g} s")
                 if phase == "offboard":
                     # Start the flight now: the setpoints OFFBOARD needs are the controller's own.
-                    traj = make_trajectory(ccfg.trajectory, state.p)
+                    traj = make_trajectory(ccfg.trajectory, state.p, scenario.run.duration_s)
                     duration = opts.duration if opts.duration is not None else traj.duration
                     controller.reset(state)
                     t0 = state.t
@@ -352,20 +359,30 @@ def fly(opts: FlightOptions) -> FlightResult:
         shutil.rmtree(tmpdir, ignore_errors=True)
 
     arr = {k: np.asarray(v) for k, v in samples.items() if k != "phase"}
+    if not len(arr["t"]):
+        raise CompanionError("the flight ended before any controller step")
     window = scenario.run.steady_window_s
-    metrics = compute_metrics(arr["t"], arr["p"], arr["p_d"], arr["euler"], arr["euler_d"],
-                              u=arr["u"] if len(arr["u"]) else None)
-    steady = compute_metrics(arr["t"], arr["p"], arr["p_d"], arr["euler"], arr["euler_d"], window=window)
-    extra = {"phases": {}}
     phases = np.asarray(samples["phase"])
-    if "spiral" in set(samples["phase"]):
+    extra: dict = {}
+    sel = np.ones(len(arr["t"]), dtype=bool)
+    if "spiral" in set(samples["phase"]) and "takeoff" in set(samples["phase"]):
+        # a mission: the metrics are the spiral phase's, its window counted from the spiral start
         sel = phases == "spiral"
-        extra["spiral"] = compute_metrics(arr["t"][sel], arr["p"][sel], arr["p_d"][sel],
-                                          arr["euler"][sel], arr["euler_d"][sel]).to_json()
+        t_sp = arr["t"][sel][0]
+        window = (t_sp + window[0], t_sp + window[1])
+        extra["whole_flight"] = compute_metrics(arr["t"], arr["p"], arr["p_d"], arr["euler"],
+                                                arr["euler_d"]).to_json()
+    m = compute_metrics(arr["t"][sel], arr["p"][sel], arr["p_d"][sel], arr["euler"][sel],
+                        arr["euler_d"][sel], u=arr["u"][sel], window=window)
+    mj = m.to_json()
+    steady = mj.pop("window")
     if step_times:
         st = np.asarray(step_times) * 1e6
         extra["controller_step_us"] = {"median": float(np.median(st)), "p99": float(np.percentile(st, 99))}
     extra["steps"] = len(step_times)
-    return FlightResult(scenario=scenario.name, controller=ctrl_name, mode=mode, completed=completed,
-                        sim_s=float(t_fc), wall_s=float(time.monotonic() - wall0), log=final_log,
-                        metrics=metrics.to_json(), steady=steady.to_json(), extra=extra)
+    extra["phase_metrics"] = "spiral" if "whole_flight" in extra else "whole"
+    result = FlightResult(scenario=scenario.name, controller=ctrl_name, mode=mode, completed=completed,
+                          sim_s=float(t_fc), wall_s=float(time.monotonic() - wall0), log=final_log,
+                          metrics=mj, steady=steady, extra=extra)
+    result.table = m
+    return result

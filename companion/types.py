@@ -23,6 +23,7 @@ class State:
     q: NDArray          # (4,) (w, x, y, z), body FLU → world ENU
     omega: NDArray      # (3,) [rad/s] body rates, FLU
     euler: NDArray      # (3,) [rad] (roll ρ, pitch χ, yaw η), intrinsic Z-Y-X of q
+    landed: bool = False  # FC land detector (EXTENDED_SYS_STATE ON_GROUND): controllers hold integrators
 
 
 @dataclass(frozen=True, slots=True)

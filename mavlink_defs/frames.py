@@ -43,6 +43,8 @@ _Q_FRD_FLU = np.array([0.0, 1.0, 0.0, 0.0])
 
 def enu_from_ned(v_ned: ArrayLike) -> NDArray:
     """World vector NED → ENU; shape (..., 3)."""
+    if isinstance(v_ned, (tuple, list)) and len(v_ned) == 3:      # fast path, one vector
+        return np.array((v_ned[1], v_ned[0], -v_ned[2]), dtype=float)
     v = np.asarray(v_ned, dtype=float)
     return np.stack((v[..., 1], v[..., 0], -v[..., 2]), axis=-1)
 
@@ -54,6 +56,8 @@ def ned_from_enu(v_enu: ArrayLike) -> NDArray:
 
 def flu_from_frd(v_frd: ArrayLike) -> NDArray:
     """Body vector FRD → FLU (rates, torques, forces); shape (..., 3)."""
+    if isinstance(v_frd, (tuple, list)) and len(v_frd) == 3:      # fast path, one vector
+        return np.array((v_frd[0], -v_frd[1], -v_frd[2]), dtype=float)
     v = np.asarray(v_frd, dtype=float)
     return np.stack((v[..., 0], -v[..., 1], -v[..., 2]), axis=-1)
 
@@ -65,8 +69,8 @@ def frd_from_flu(v_flu: ArrayLike) -> NDArray:
 
 def quat_multiply(a: ArrayLike, b: ArrayLike) -> NDArray:
     """Hamilton product a ⊗ b of (w, x, y, z) quaternions, shape (4,)."""
-    aw, ax, ay, az = a
-    bw, bx, by, bz = b
+    aw, ax, ay, az = (float(c) for c in a)
+    bw, bx, by, bz = (float(c) for c in b)
     return np.array([
         aw * bw - ax * bx - ay * by - az * bz,
         aw * bx + ax * bw + ay * bz - az * by,

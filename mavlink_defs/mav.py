@@ -10,6 +10,8 @@ from __future__ import annotations
 import os
 
 os.environ.setdefault("MAVLINK20", "1")
+# mavutil loads a default dialect at import (ardupilotmega, ~0.3 s); ours replaces it anyway.
+os.environ.setdefault("MAVLINK_DIALECT", "minimal")
 
 from pymavlink import mavutil  # noqa: E402
 

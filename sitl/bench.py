@@ -20,7 +20,8 @@ from mavlink_defs.mav import connect, mav
 __all__ = ["lockstep_echo", "main"]
 
 
-def lockstep_echo(scenario: str = "delivery", sim_s: float = 10.0, rate_hz: float = 500.0) -> dict:
+def lockstep_echo(scenario: str = "delivery", sim_s: float = 10.0, rate_hz: float = 500.0,
+                  quiet: tuple[int, ...] = ()) -> dict:
     """Run ``sitl --lockstep`` against an echo client for ``sim_s`` of sim time; return figures."""
     cli = connect("udpin:127.0.0.1:0", source_system=1, source_component=mav.MAV_COMP_ID_ONBOARD_COMPUTER)
     port = cli.port.getsockname()[1]
@@ -39,6 +40,8 @@ def lockstep_echo(scenario: str = "delivery", sim_s: float = 10.0, rate_hz: floa
                 raise RuntimeError("SITL did not start")
         parser.command_long_send(1, 1, mav.MAV_CMD_SET_MESSAGE_INTERVAL, 0,
                                  mav.MAVLINK_MSG_ID_ODOMETRY, 1e6 / rate_hz, 0, 0, 0, 0, 0)
+        for mid in quiet:
+            parser.command_long_send(1, 1, mav.MAV_CMD_SET_MESSAGE_INTERVAL, 0, mid, -1, 0, 0, 0, 0, 0)
         zeros = [0.0] * 8
         n = 0
         t_first = None
@@ -78,10 +81,7 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     out = {}
     from sitl import bench_plant
-    out["plant"] = bench_plant.measure(sim_s=args.sim_s)
-    p = out["plant"]
-    print(f"delivery plant step (1 kHz): median {p['median_us']:.1f} us, p99 {p['p99_us']:.1f} us "
-          f"-> {p['rtf']:.0f}x real time (goal <= 25 us, >= 40x)")
+    bench_plant.main(["--seconds", str(max(10.0, args.sim_s)), "--repeats", "3"])
     for sc, rate in (("delivery", 500.0), ("paper", 500.0), ("delivery", 100.0)):
         r = lockstep_echo(sc, args.sim_s, rate)
         out.setdefault("lockstep_echo", []).append(r)

@@ -8,6 +8,7 @@ sent; run the FC (which returns the normalised wrench); step the vehicle; record
 from __future__ import annotations
 
 import logging
+import os
 import select
 import signal
 import time
@@ -30,6 +31,7 @@ __all__ = ["LinkSpec", "Runner", "RunnerOptions"]
 log = logging.getLogger("sitl")
 
 TRUTH_RATE_HZ = 50.0
+SPIN_S = 0          # wall s of busy polling for a lockstep answer before blocking in select()
 
 
 @dataclass(frozen=True)
@@ -139,6 +141,13 @@ class Runner:
         return last == t_state_us or (last % 1000 == 0 and last == (t_state_us // 1000) * 1000)
 
     def _wait_answer(self, t_state_us: int) -> None:
+        # Spin briefly on non-blocking reads first: the answer usually comes within ~100 µs,
+        # and a sleep/wake cycle through select() costs about as much again.
+        spin_until = time.perf_counter() + SPIN_S
+        while time.perf_counter() < spin_until:
+            self._poll()
+            if self._answered(t_state_us):
+                return
         deadline = time.monotonic() + self.opts.lockstep_timeout_s
         while not self._answered(t_state_us) and not self.stop:
             remaining = deadline - time.monotonic()
@@ -189,7 +198,8 @@ class Runner:
         self.pacer.rebase(0)
         try:
             while not self.stop:
-                self._poll()
+                if self.mode is not ClockMode.ENGAGED:
+                    self._poll()     # when engaged, input is read while waiting for each answer
                 if self.mode is not ClockMode.FROZEN or est is None:
                     # one estimate per tick of sim time: while frozen no noise is drawn, so
                     # the wall time spent waiting for a client cannot change the run
@@ -253,6 +263,13 @@ class Runner:
             ep.close()
 
     def install_signal_handlers(self) -> None:
+        """SIGINT/SIGTERM stop the loop at once: the wake-up pipe breaks any select() wait."""
+        r, w = os.pipe()
+        os.set_blocking(r, False)
+        os.set_blocking(w, False)
+        signal.set_wakeup_fd(w)
+        self._fds.append(r)
+
         def _stop(signum, frame):
             self.stop = True
         signal.signal(signal.SIGINT, _stop)

@@ -7,12 +7,15 @@ ODOMETRY (NED/FRD) → ``State`` (ENU/FLU) through ``mavlink_defs.frames`` only;
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from companion.types import AttitudeCommand, State, WrenchCommand
 from mavlink_defs.actuator_norm import controls_from_wrench
 from mavlink_defs.frames import (enu_from_ned, euler_from_quat, flu_from_frd, frd_from_flu,
-                                 matrix_from_quat, q_enu_flu_from_ned_frd, q_ned_frd_from_enu_flu)
+                                 q_enu_flu_from_ned_frd,
+                                 q_ned_frd_from_enu_flu, quat_rotate)
 from mavlink_defs.mav import mav
 from mavlink_defs.vehicle import Limits
 
@@ -23,16 +26,20 @@ ATT_MASK_IGNORE_RATES = 0b0000_0111   # PX4/MAVLink: bits 0–2 ignore body roll
 
 
 def state_from_odometry(m) -> State:
-    """ODOMETRY (pose in LOCAL_NED, velocity in child_frame_id) → State, ENU/FLU, SI."""
-    q_nf = np.array(m.q, dtype=float)
-    q_nf /= np.linalg.norm(q_nf)
-    v = np.array((m.vx, m.vy, m.vz), dtype=float)
+    """ODOMETRY (pose in LOCAL_NED, velocity in child_frame_id) → State, ENU/FLU, SI.
+
+    Hot path (once per control step): plain floats into ``mavlink_defs.frames``' one-vector paths.
+    """
+    w, x, y, z = m.q
+    n = math.sqrt(w * w + x * x + y * y + z * z)
+    q_nf = (w / n, x / n, y / n, z / n)
+    v = (m.vx, m.vy, m.vz)
     if m.child_frame_id in (mav.MAV_FRAME_BODY_FRD, mav.MAV_FRAME_BODY_NED):
-        v = matrix_from_quat(q_nf) @ v      # body FRD → NED
+        v = quat_rotate(q_nf, v)            # body FRD → NED
     q = q_enu_flu_from_ned_frd(q_nf)
     return State(t=m.time_usec * 1e-6,
                  p=enu_from_ned((m.x, m.y, m.z)),
-                 v=enu_from_ned(v),
+                 v=enu_from_ned(tuple(v)),
                  q=q,
                  omega=flu_from_frd((m.rollspeed, m.pitchspeed, m.yawspeed)),
                  euler=euler_from_quat(q))

@@ -1,0 +1,1 @@
+"""In-process closed loops for tuning and acceptance (may import both companion and sitl)."""
