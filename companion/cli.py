@@ -36,10 +36,31 @@ def _add_fly(sub) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress line")
 
 
+def _add_tools(sub) -> None:
+    p = sub.add_parser("report", help="metrics table and paper-style figures of a recording")
+    p.add_argument("file")
+    p.add_argument("--out", default=None, metavar="DIR", help="write PNG figures here")
+    p.add_argument("--json", dest="json_path", default=None, metavar="PATH", help="write the metrics as JSON")
+    p = sub.add_parser("replay", help="re-send a recorded flight (--to) or re-check its controller (--check)")
+    p.add_argument("file")
+    g = p.add_mutually_exclusive_group(required=True)
+    g.add_argument("--to", default=None, metavar="URL", help="pymavlink connection string to send the FC side to")
+    g.add_argument("--check", action="store_true",
+                   help="re-run the recorded controller on the recorded states; exit 0 only if identical")
+    p.add_argument("--speed", type=float, default=1.0, help="replay speed factor for --to")
+    p = sub.add_parser("export", help="export the raw MAVLink frames as a .tlog")
+    p.add_argument("file")
+    p.add_argument("--tlog", required=True, metavar="OUT")
+    p = sub.add_parser("recover", help="a valid recording from a truncated one, keeping every complete chunk")
+    p.add_argument("file")
+    p.add_argument("-o", "--out", required=True, metavar="OUT")
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="companion", description=__doc__)
     sub = ap.add_subparsers(dest="command", required=True)
     _add_fly(sub)
+    _add_tools(sub)
     return ap
 
 
@@ -83,11 +104,71 @@ def _fly(args) -> int:
     return 0 if res.completed else 1
 
 
+def _report(args) -> int:
+    from companion.metrics import format_table
+    from companion.report import report
+    m, js, figs = report(args.file, args.out)
+    print(f"{js['scenario']} / {js['controller']} / {js['mode']}: {args.file}")
+    print(format_table(m))
+    for f in figs:
+        print(f"figure: {f}")
+    if args.json_path:
+        _write_json_atomic(args.json_path, js)
+    return 0
+
+
+def _replay(args) -> int:
+    from companion import replay
+    if args.to:
+        n = replay.replay_to(args.file, args.to, args.speed)
+        print(f"replayed {n} frames to {args.to}")
+        return 0
+    r = replay.check(args.file)
+    print(f"re-ran {r.compared} controller steps: largest difference from the recording {r.max_diff:.9g}"
+          + (f" (first at t = {r.first_diff_t:.3f} s)" if r.first_diff_t is not None else ""))
+    return 0 if r.exact else 1
+
+
+def _export(args) -> int:
+    from companion.replay import FC_DIRECTIONS, COMPANION_RX
+    from mavlink_defs.recording.reader import topics
+    from mavlink_defs.recording.tlog import export_tlog
+    dirs = {t.rsplit("/", 1)[-1] for t in topics(args.file) if t.startswith("/mavlink/raw/")}
+    # one side of the link, both directions: the SITL's if recorded, else the companion's
+    sitl_side = sorted(d for d in dirs if d.startswith("sitl."))
+    use = sitl_side or sorted(d for d in dirs if d.startswith("companion."))
+    tmp = f"{args.tlog}.tmp{os.getpid()}"
+    n = export_tlog(args.file, tmp, directions=tuple(use))
+    os.replace(tmp, args.tlog)
+    print(f"wrote {n} frames ({', '.join(use)}) to {args.tlog}")
+    return 0
+
+
+def _recover(args) -> int:
+    from mavlink_defs.recording.recover import recover
+    r = recover(args.file, args.out)
+    print(f"recovered {r.messages} messages in {r.chunks} chunks to {args.out}; "
+          f"{r.lost_bytes} bytes lost ({r.reason or 'complete'})")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     if args.command == "fly":
+        import signal
+
+        def _term(signum, frame):
+            raise KeyboardInterrupt
+        signal.signal(signal.SIGTERM, _term)   # SIGTERM ends the flight like Ctrl-C: files are finished
         return _fly(args)
-    return 2
+    from companion.errors import CompanionError
+    from mavlink_defs.recording.errors import RecordingError
+    handlers = {"report": _report, "replay": _replay, "export": _export, "recover": _recover}
+    try:
+        return handlers[args.command](args)
+    except (CompanionError, RecordingError, OSError, ValueError) as e:
+        print(f"companion {args.command}: {e}", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

@@ -26,13 +26,41 @@ import numpy as np
 
 from companion.errors import CompanionError, ScenarioError
 from companion.link.client import MavlinkClient
-from companion.link.encode import (actuator_setpoint, attitude_setpoint, neutral_setpoint,
-                                   state_from_odometry)
-from companion.types import AttitudeCommand
+from companion.control_loop import build_loop, command_vector
+from companion.link.encode import neutral_setpoint
 from mavlink_defs import timebase
 from mavlink_defs.mav import mav
 from mavlink_defs.px4_modes import AutoSubMode, MainMode
 from mavlink_defs.scenario import Scenario, load_scenario
+
+INTERNALS_SCHEMA = {"type": "object", "description": "controller internals (ENU/FLU, SI): errors, "
+                    "sliding variables, beta_hat, d_hat, raw and saturated command"}
+SAMPLE_SCHEMA = {"type": "object", "properties": {
+    "t": {"type": "number"}, "phase": {"type": "string"},
+    "p": {"type": "array", "items": {"type": "number"}}, "p_d": {"type": "array", "items": {"type": "number"}},
+    "euler": {"type": "array", "items": {"type": "number"}},
+    "euler_d": {"type": "array", "items": {"type": "number"}},
+    "u": {"type": "array", "items": {"type": "number"}}},
+    "required": ["t", "phase", "p", "p_d", "euler", "euler_d", "u"]}
+EVENT_SCHEMA = {"type": "object", "properties": {"event": {"type": "string"}}, "required": ["event"]}
+
+
+def _event(rec, t_ns: int, name: str, **data) -> None:
+    if rec is not None:
+        rec.json("/companion/events", "companion.Event", EVENT_SCHEMA, {"event": name, **data}, t_ns)
+
+
+def _versions() -> dict:
+    from importlib import metadata
+    out = {}
+    for pkg in ("hgdo-flight", "pymavlink", "numpy", "scipy", "mcap"):
+        try:
+            out[pkg] = metadata.version(pkg)
+        except metadata.PackageNotFoundError:
+            out[pkg] = "unknown"
+    from mavlink_defs.codegen import HASH_FILE
+    out["dialect_sha256"] = HASH_FILE.read_text().strip() if HASH_FILE.exists() else "unknown"
+    return out
 
 __all__ = ["FlightOptions", "FlightResult", "fly", "default_log_path"]
 
@@ -146,29 +174,18 @@ class _Recording:
             self.rec = None
 
 
-def _build(scenario: Scenario, opts: FlightOptions):
-    from companion.config import load_companion_config
-    from companion.control.registry import controller_from_scenario
-    ccfg = load_companion_config(scenario)
-    name = opts.controller or ccfg.controller
-    mode = opts.mode or ccfg.mode
-    if mode not in ("actuator", "attitude"):
-        raise ScenarioError(f"unknown mode {mode!r}: use actuator or attitude")
-    controller = controller_from_scenario(scenario, name, mode)
-    return ccfg, name, mode, controller
+def _jsonable(d: dict) -> dict:
+    return {k: (v.tolist() if hasattr(v, "tolist") else v) for k, v in d.items()}
 
 
 def fly(opts: FlightOptions) -> FlightResult:
     """Fly one flight; raises ``CompanionError`` (or ``ConfigError``) with a one-line reason."""
     from companion.metrics import compute_metrics
-    from companion.trajectories import make_trajectory
 
     scenario = load_scenario(opts.scenario)
-    ccfg, ctrl_name, mode, controller = _build(scenario, opts)
+    loop = build_loop(scenario, opts.controller, opts.mode, opts.duration)
+    ctrl_name, mode, rate_hz, limits = loop.name, loop.mode, loop.rate_hz, loop.limits
     seed = scenario.run.seed if opts.seed is None else opts.seed
-    rate_hz = float(controller.rate_hz)
-    limits = scenario.vehicle.limits
-    airborne = bool(scenario.sitl.get("initial", {}).get("armed", False))
     wall0 = time.monotonic()
 
     # Recording: the companion's own file; when we start the SITL, its file too, merged at the end.
@@ -181,10 +198,12 @@ def fly(opts: FlightOptions) -> FlightResult:
     own_log = os.path.join(tmpdir, "companion.mcap") if (log_path and opts.connect is None) else log_path
     sitl_log = os.path.join(tmpdir, "sitl.mcap") if (log_path and opts.connect is None) else None
     meta = {"recording": {"role": "companion"},
-            "flight": {"scenario": scenario.name, "scenario_sha256": scenario.sha256,
-                       "controller": ctrl_name, "mode": mode, "seed": str(seed),
-                       "lockstep": str(opts.lockstep), "rate_hz": str(rate_hz)},
-            "companion": {"json": json.dumps(scenario.companion)}}
+            "flight": {"scenario": scenario.name, "scenario_path": str(scenario.path),
+                       "scenario_sha256": scenario.sha256, "controller": ctrl_name, "mode": mode,
+                       "seed": str(seed), "lockstep": str(opts.lockstep), "rate_hz": str(rate_hz),
+                       "duration": "" if opts.duration is None else repr(opts.duration)},
+            "companion": {"json": json.dumps(scenario.companion)},
+            "versions": _versions()}
     recording = _Recording(own_log, meta)
 
     sitl = None
@@ -194,7 +213,7 @@ def fly(opts: FlightOptions) -> FlightResult:
     else:
         url = opts.connect
     client = None
-    samples: dict[str, list] = {k: [] for k in ("t", "p", "p_d", "euler", "euler_d", "u", "phase")}
+    samples: list = []
     step_times: list[float] = []
     completed = False
     t_fc = 0.0
@@ -214,21 +233,12 @@ def fly(opts: FlightOptions) -> FlightResult:
 
         phase = "prestream"
         last_state_us = -1
-        last_cmd = None
-
-        def encode(cmd, t_us):
-            if isinstance(cmd, AttitudeCommand):
-                return attitude_setpoint(cmd, limits, t_us)
-            return actuator_setpoint(cmd, limits, t_us)
         t_pre = None
+        t_end = None
         pc = None
-        t0 = None
-        traj = None
-        duration = None
-        ref = None
         last_print = time.monotonic()
         rec = recording.rec
-        while True:
+        while phase != "done":
             client.heartbeat_tick()
             client.service_commands()
             if not client.wait_readable(0.5):
@@ -237,62 +247,52 @@ def fly(opts: FlightOptions) -> FlightResult:
                 continue
             for m in client.poll():
                 mid = m.get_msgId()
-                if rec is not None and mid != mav.MAVLINK_MSG_ID_ODOMETRY:
+                if rec is not None:
                     rec.decoded("sitl", m, recording.t_ns)
-                if mid == mav.MAVLINK_MSG_ID_STATUSTEXT and rec is not None:
-                    rec.log(recording.t_ns, m.severity, client.statustext[-1], "sitl")
+                    if mid == mav.MAVLINK_MSG_ID_STATUSTEXT:
+                        rec.log(recording.t_ns, m.severity, client.statustext[-1], "sitl")
                 if mid != mav.MAVLINK_MSG_ID_ODOMETRY:
                     continue
                 t_us = int(m.time_usec)
                 if t_us <= last_state_us:
                     # a repeat (the lockstep clock waiting at t = 0) or a reordered datagram:
-                    # answer it so the SITL is never left waiting, but do not step anything
-                    client.send(encode(last_cmd, t_us) if last_cmd is not None
+                    # answer it so the SITL is never left waiting, but step nothing
+                    client.send(loop.encode(loop.last_command, t_us) if phase == "fly"
                                 else neutral_setpoint(mode, limits, t_us))
                     continue
                 last_state_us = t_us
-                state = state_from_odometry(m)
-                t_fc = state.t
                 recording.t_ns = t_us * 1000
-                if rec is not None:
-                    rec.decoded("sitl", m, recording.t_ns)
+                state = loop.state(m, client.landed_state)
+                t_fc = state.t
                 hb = client.autopilot_hb
                 armed = bool(hb.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED) if hb is not None else False
 
-                if phase in ("fly",):
-                    tr = state.t - t0
-                    ref = traj.sample(tr)
+                if phase == "fly":
                     c0 = time.perf_counter()
-                    res = controller.step(state.t, state, ref)
+                    sp, smp = loop.step(state, t_us)
                     step_times.append(time.perf_counter() - c0)
-                    cmd = last_cmd = res.command
-                    u = (cmd.thrust, 0.0, 0.0, 0.0) if isinstance(cmd, AttitudeCommand) else (cmd.thrust, *cmd.torque)
-                    client.send(encode(cmd, t_us))
-                    it = res.internals
-                    samples["t"].append(tr)
-                    samples["p"].append(state.p)
-                    samples["p_d"].append(ref.p)
-                    samples["euler"].append(state.euler)
-                    samples["euler_d"].append(np.asarray(it.get("euler_d", (0.0, 0.0, ref.yaw))))
-                    samples["u"].append(u)
-                    samples["phase"].append(traj.phase(tr))
+                    client.send(sp)
+                    samples.append(smp)
                     if rec is not None:
-                        rec.json("/companion/internals", "companion.Internals", {"type": "object"},
-                                 {k: (v.tolist() if hasattr(v, "tolist") else v) for k, v in it.items()},
-                                 recording.t_ns)
-                        rec.pose_in_frame("/companion/reference", recording.t_ns, "world", ref.p,
+                        rec.json("/companion/internals", "companion.Internals", INTERNALS_SCHEMA,
+                                 _jsonable(smp.internals), recording.t_ns)
+                        rec.json("/companion/sample", "companion.Sample", SAMPLE_SCHEMA,
+                                 {"t": smp.t, "phase": smp.phase, "p": smp.state.p.tolist(),
+                                  "p_d": smp.ref.p.tolist(), "euler": smp.state.euler.tolist(),
+                                  "euler_d": list(smp.internals.get("euler_d", (0.0, 0.0, smp.ref.yaw))),
+                                  "u": command_vector(smp.command).tolist()}, recording.t_ns)
+                        rec.pose_in_frame("/companion/reference", recording.t_ns, "world", smp.ref.p,
                                           (1.0, 0.0, 0.0, 0.0))
                     if pc is not None and client.take_result(pc) is not None:
                         pc = None   # OFFBOARD accepted (take_result raises when refused)
-                    if tr >= duration:
-                        phase = "end"
-                        last_cmd = None
-                        if airborne:
+                    if loop.done(state):
+                        phase, t_end = "end", state.t
+                        if loop.lands_at_end:
+                            pc = client.command(mav.MAV_CMD_NAV_LAND, 0, 0, 0, math.nan, math.nan, math.nan, math.nan)
+                        else:
                             pc = client.command(mav.MAV_CMD_DO_SET_MODE, mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
                                                 MainMode.AUTO, AutoSubMode.LOITER)
-                        else:
-                            pc = client.command(mav.MAV_CMD_NAV_LAND, 0, 0, 0, math.nan, math.nan, math.nan, math.nan)
-                        t_end = state.t
+                        _event(rec, recording.t_ns, "fly_end", t=state.t)
                     continue
 
                 client.send(neutral_setpoint(mode, limits, t_us, state))
@@ -311,36 +311,34 @@ def fly(opts: FlightOptions) -> FlightResult:
                 elif phase == "end":
                     if pc is not None and client.take_result(pc) is not None:
                         pc = None
-                        if airborne:
-                            completed = True
-                            phase = "done"
-                    if not airborne and pc is None and not armed:
+                    if pc is None and (not loop.lands_at_end or not armed):
                         completed = True
                         phase = "done"
+                        break
                     if state.t - t_end > LAND_TIMEOUT_S:
                         raise CompanionError(f"landing did not finish within {LAND_TIMEOUT_S:g} s")
                 if phase == "offboard":
                     # Start the flight now: the setpoints OFFBOARD needs are the controller's own.
-                    traj = make_trajectory(ccfg.trajectory, state.p, scenario.run.duration_s)
-                    duration = opts.duration if opts.duration is not None else traj.duration
-                    controller.reset(state)
-                    t0 = state.t
+                    loop.start(state)
+                    _event(rec, recording.t_ns, "fly_start", t=state.t, time_usec=t_us)
                     pc = client.command(mav.MAV_CMD_DO_SET_MODE, mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
                                         MainMode.OFFBOARD, 0)
                     phase = "fly"
-            if phase == "done":
-                break
             if opts.progress and time.monotonic() - last_print > 1.0:
                 last_print = time.monotonic()
                 msg = f"\r{phase:9s} t={t_fc:7.2f} s"
-                if phase == "fly" and samples["t"]:
-                    e = np.linalg.norm(samples["p"][-1] - samples["p_d"][-1])
+                if phase == "fly" and samples:
+                    e = np.linalg.norm(samples[-1].state.p - samples[-1].ref.p)
                     msg += f"  |e_p|={e:6.3f} m  rtf={t_fc / max(1e-9, time.monotonic() - wall0):5.1f}x"
                 print(msg, end="", file=sys.stderr, flush=True)
     finally:
         if opts.progress:
             print(file=sys.stderr)
+        link_counts = {}
         if client is not None:
+            link_counts = {"companion.rx": client.rx_frames, "companion.tx": client.tx_frames}
+            if recording.rec is not None:
+                recording.rec.metadata("companion_link_counts", {k: str(v) for k, v in link_counts.items()})
             client.close()
         if sitl is not None:
             sitl.stop()
@@ -358,7 +356,11 @@ def fly(opts: FlightOptions) -> FlightResult:
                 final_log = log_path
         shutil.rmtree(tmpdir, ignore_errors=True)
 
-    arr = {k: np.asarray(v) for k, v in samples.items() if k != "phase"}
+    arr = {"t": np.array([s_.t for s_ in samples]), "p": np.array([s_.state.p for s_ in samples]),
+           "p_d": np.array([s_.ref.p for s_ in samples]), "euler": np.array([s_.state.euler for s_ in samples]),
+           "euler_d": np.array([np.asarray(s_.internals.get("euler_d", (0.0, 0.0, s_.ref.yaw))) for s_ in samples]),
+           "u": np.array([command_vector(s_.command) for s_ in samples])}
+    samples = {"phase": [s_.phase for s_ in samples]}
     if not len(arr["t"]):
         raise CompanionError("the flight ended before any controller step")
     window = scenario.run.steady_window_s
@@ -380,6 +382,7 @@ def fly(opts: FlightOptions) -> FlightResult:
         st = np.asarray(step_times) * 1e6
         extra["controller_step_us"] = {"median": float(np.median(st)), "p99": float(np.percentile(st, 99))}
     extra["steps"] = len(step_times)
+    extra["link_frames"] = link_counts
     extra["phase_metrics"] = "spiral" if "whole_flight" in extra else "whole"
     result = FlightResult(scenario=scenario.name, controller=ctrl_name, mode=mode, completed=completed,
                           sim_s=float(t_fc), wall_s=float(time.monotonic() - wall0), log=final_log,

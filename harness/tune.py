@@ -96,7 +96,15 @@ def tune_controller(scenario: str, name: str, budget: int, seed: int, log=print)
     rng = np.random.default_rng(np.random.SeedSequence(seed).spawn(3)[list(TUNED).index(name)])
     keys = TUNED[name]
     x = dict(START[name])
-    best = cost_of(scenario, name, x)
+    cache: dict[tuple, dict] = {}       # evaluations are deterministic: a repeated proposal is not re-flown
+
+    def evaluate(g):
+        key = tuple(round(g[k], 12) for k in keys)
+        if key not in cache:
+            cache[key] = cost_of(scenario, name, g)
+        return cache[key]
+
+    best = evaluate(x)
     log(f"[{name}] eval 1/{budget}: cost {best['cost']:.4f} (start)")
     sigma, fails, d = 0.5, 0, len(keys)
     for i in range(2, budget + 1):
@@ -104,7 +112,7 @@ def tune_controller(scenario: str, name: str, budget: int, seed: int, log=print)
         step = sigma * (1.0 if rng.random() < 0.5 else -1.0)
         cand = dict(x)
         cand[keys[j]] = float(x[keys[j]] * math.exp(step))
-        rec = cost_of(scenario, name, cand)
+        rec = evaluate(cand)
         ok = rec["cost"] < best["cost"] * (1.0 - 1e-3)      # 0.1 % improvement: no drift on plateaus
         log(f"[{name}] eval {i}/{budget}: {keys[j]} {x[keys[j]]:.4g}→{cand[keys[j]]:.4g} cost "
             f"{rec['cost']:.4f} {'accept' if ok else 'reject'} (best {min(best['cost'], rec['cost']):.4f})")

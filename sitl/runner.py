@@ -256,6 +256,12 @@ class Runner:
     def close(self) -> None:
         if self.recorder is not None:
             try:
+                # frames counted at the sockets, independently of the recorder, for checking the file
+                counts = {}
+                for ep in self.endpoints:
+                    counts[f"sitl.{ep.name}.rx"] = str(ep.rx_frames)
+                    counts[f"sitl.{ep.name}.tx"] = str(ep.tx_frames)
+                self.recorder.metadata("sitl_link_counts", counts)
                 self.recorder.close()
             finally:
                 self.recorder = None

@@ -56,6 +56,7 @@ class MavlinkClient:
         self.retries = retries
         self.last_hb_wall: float | None = None
         self.autopilot_hb = None
+        self.landed_state = mav.MAV_LANDED_STATE_UNDEFINED
         self.pending: dict[int, PendingCommand] = {}
         self.statustext: collections.deque[str] = collections.deque(maxlen=50)
         self._next_own_hb = 0.0
@@ -116,6 +117,8 @@ class MavlinkClient:
                     p = self.pending.get(m.command)
                     if p is not None and m.result != mav.MAV_RESULT_IN_PROGRESS:
                         p.result = m.result
+                elif mid == mav.MAVLINK_MSG_ID_EXTENDED_SYS_STATE:
+                    self.landed_state = m.landed_state
                 elif mid == mav.MAVLINK_MSG_ID_STATUSTEXT:
                     txt = m.text if isinstance(m.text, str) else m.text.decode(errors="replace")
                     self.statustext.append(txt.rstrip("\x00"))

@@ -25,7 +25,7 @@ __all__ = ["state_from_odometry", "actuator_setpoint", "attitude_setpoint", "neu
 ATT_MASK_IGNORE_RATES = 0b0000_0111   # PX4/MAVLink: bits 0–2 ignore body roll/pitch/yaw rate
 
 
-def state_from_odometry(m) -> State:
+def state_from_odometry(m, landed: bool = False) -> State:
     """ODOMETRY (pose in LOCAL_NED, velocity in child_frame_id) → State, ENU/FLU, SI.
 
     Hot path (once per control step): plain floats into ``mavlink_defs.frames``' one-vector paths.
@@ -42,7 +42,8 @@ def state_from_odometry(m) -> State:
                  v=enu_from_ned(tuple(v)),
                  q=q,
                  omega=flu_from_frd((m.rollspeed, m.pitchspeed, m.yawspeed)),
-                 euler=euler_from_quat(q))
+                 euler=euler_from_quat(q),
+                 landed=landed)
 
 
 def actuator_setpoint(cmd: WrenchCommand, limits: Limits, time_usec: int, target=(1, 1)):

@@ -1,0 +1,247 @@
+"""Recordings of real flights (issue 4): validity, counts, schemas, kill/interrupt, export, replay."""
+
+from __future__ import annotations
+
+import collections
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import jsonschema
+import pytest
+
+from mavlink_defs.mav import mav
+from mavlink_defs.recording.reader import (iter_messages, iter_raw, read_metadata, summary_counts,
+                                           topics, validate)
+
+pytestmark = pytest.mark.integration
+
+
+def _count_frames(chunks) -> collections.Counter:
+    parser = mav.MAVLink(None)
+    parser.robust_parsing = True
+    c = collections.Counter()
+    for data in chunks:
+        for m in parser.parse_buffer(bytearray(data)) or []:
+            c[m.get_msgId()] += 1
+    return c
+
+
+@pytest.fixture(scope="module")
+def flight(tmp_path_factory):
+    """One short lockstep flight of the paper scenario, recorded (both sides, merged)."""
+    d = tmp_path_factory.mktemp("flight")
+    log, out = d / "flight.mcap", d / "result.json"
+    p = subprocess.run([sys.executable, "-m", "companion", "fly", "--scenario", "paper", "--duration", "3",
+                        "--quiet", "--log", str(log), "--json", str(out)],
+                       capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    return log, json.loads(out.read_text())
+
+
+def test_flight_file_is_crc_valid_and_holds_both_sides(flight):
+    log, result = flight
+    rep = validate(log)
+    assert rep.data_crc_checked and rep.messages > 1000
+    t = topics(log)
+    for topic in ("/mavlink/raw/companion.rx", "/mavlink/raw/companion.tx", "/mavlink/raw/sitl.offboard.rx",
+                  "/mavlink/raw/sitl.offboard.tx", "/sitl/truth", "/companion/internals", "/tf",
+                  "/companion/reference", "/mavlink/sitl/ODOMETRY"):
+        assert topic in t, topic
+    assert t["/tf"] == "foxglove.FrameTransform" and t["/companion/reference"] == "foxglove.PoseInFrame"
+    meta = read_metadata(log)
+    assert meta["flight"]["controller"] == "hgdo-nn-afsmc" and meta["scenario"]["seed"] == "1"
+    assert len(meta["versions"]["dialect_sha256"]) == 64
+    # sorted by time
+    times = [t_ for t_, _, _ in iter_messages(log)]
+    assert times == sorted(times)
+
+
+def test_raw_channel_counts_equal_frames_counted_at_the_sockets(flight):
+    log, result = flight
+    counts = summary_counts(log)
+    meta = read_metadata(log)
+    socket_counts = {**meta["sitl_link_counts"], **meta["companion_link_counts"]}
+    for direction, n in socket_counts.items():
+        assert counts.get(f"/mavlink/raw/{direction}", 0) == int(n), direction
+    assert result["link_frames"]["companion.rx"] == int(socket_counts["companion.rx"])
+    # what one side sent is what the other received, up to the frames in flight when the
+    # companion closed its socket (it stops first; the SITL is stopped after it)
+    c = {k: int(v) for k, v in socket_counts.items()}
+    assert 0 <= c["sitl.offboard.tx"] - c["companion.rx"] <= 5
+    assert 0 <= c["companion.tx"] - c["sitl.offboard.rx"] <= 5
+
+
+def test_every_decoded_message_validates_against_its_schema(flight):
+    log, _ = flight
+    from mcap.reader import make_reader
+    seen = 0
+    with open(log, "rb") as f:
+        validators = {}
+        for schema, channel, message in make_reader(f).iter_messages():
+            if channel.message_encoding != "json":
+                continue
+            if schema.id not in validators:
+                validators[schema.id] = jsonschema.Draft202012Validator(json.loads(schema.data))
+            validators[schema.id].validate(json.loads(message.data))
+            seen += 1
+    assert seen > 1000
+
+
+def test_export_tlog_reads_back_in_mavlogdump_with_the_same_counts(flight, tmp_path):
+    log, _ = flight
+    tlog = tmp_path / "f.tlog"
+    p = subprocess.run([sys.executable, "-m", "companion", "export", str(log), "--tlog", str(tlog)],
+                       capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr
+    want = _count_frames(d for _, _, d in iter_raw(log, ["sitl.offboard.rx", "sitl.offboard.tx"]))
+    dump = Path(sys.executable).parent / "mavlogdump.py"
+    p = subprocess.run([sys.executable, str(dump), str(tlog)], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr
+    got = collections.Counter()
+    for line in p.stdout.splitlines():
+        parts = line.split()
+        if len(parts) >= 3:
+            name = parts[2]
+            # mavlogdump's default dialect lacks ESC_STATUS (291), added by our dialect
+            mid = 291 if name == "UNKNOWN_291" else getattr(mav, f"MAVLINK_MSG_ID_{name}", None)
+            if mid is not None:
+                got[mid] += 1
+    assert got == want
+
+
+def test_replay_check_is_exact_and_catches_tampering(flight, tmp_path):
+    log, _ = flight
+    p = subprocess.run([sys.executable, "-m", "companion", "replay", str(log), "--check"],
+                       capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stdout + p.stderr
+    assert "largest difference from the recording 0" in p.stdout
+    # GIVEN the same file with one recorded setpoint changed
+    from mcap.reader import make_reader
+    from mcap.writer import Writer
+    tampered = tmp_path / "tampered.mcap"
+    changed = False
+    with open(log, "rb") as f, open(tampered, "wb") as g:
+        w = Writer(g)
+        w.start()
+        sids, cids = {}, {}
+        reader = make_reader(f)
+        for schema, channel, message in reader.iter_messages():
+            if schema is not None and schema.id not in sids:
+                sids[schema.id] = w.register_schema(schema.name, schema.encoding, schema.data)
+            if channel.id not in cids:
+                cids[channel.id] = w.register_channel(channel.topic, channel.message_encoding,
+                                                      sids.get(channel.schema_id, 0), channel.metadata)
+            data = message.data
+            if channel.topic == "/mavlink/raw/companion.tx" and not changed:
+                parser = mav.MAVLink(None)
+                ms = parser.parse_buffer(bytearray(data)) or []
+                if ms and ms[0].get_msgId() == mav.MAVLINK_MSG_ID_SET_ACTUATOR_CONTROL_TARGET and ms[0].controls[3] > 0.05:
+                    c = list(ms[0].controls)
+                    c[3] += 0.01
+                    m2 = mav.MAVLink_set_actuator_control_target_message(ms[0].time_usec, 0, 1, 1, c)
+                    data = m2.pack(mav.MAVLink(None, srcSystem=1, srcComponent=191))
+                    changed = True
+            w.add_message(cids[channel.id], message.log_time, data, message.publish_time)
+        for name, md in read_metadata(log).items():
+            w.add_metadata(name, md)
+        w.finish()
+    assert changed
+    p = subprocess.run([sys.executable, "-m", "companion", "replay", str(tampered), "--check"],
+                       capture_output=True, text=True, timeout=300)
+    assert p.returncode == 1, p.stdout + p.stderr
+    assert "largest difference from the recording 0\n" not in p.stdout
+
+
+def test_replay_to_a_listener_keeps_order_and_timing(flight):
+    log, _ = flight
+    from companion.replay import fc_side_frames
+    frames = fc_side_frames(log)
+    # the first 1.5 s of the recording
+    t0 = frames[0][0]
+    n_expected = sum(1 for t, _ in frames if t - t0 <= 1.5e9)
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.bind(("127.0.0.1", 0))
+    sock.settimeout(5.0)
+    port = sock.getsockname()[1]
+    p = subprocess.Popen([sys.executable, "-m", "companion", "replay", str(log), "--to",
+                          f"udpout:127.0.0.1:{port}", "--speed", "1"], stdout=subprocess.DEVNULL)
+    try:
+        got = []
+        while len(got) < n_expected:
+            data = sock.recv(65535)
+            got.append((time.perf_counter(), data))
+    finally:
+        p.terminate()
+        p.wait(timeout=10)
+        sock.close()
+    assert [d for _, d in got] == [d for _, d in frames[:n_expected]], "frames out of order or changed"
+    rec_dt = [(b[0] - a[0]) * 1e-9 for a, b in zip(frames[:n_expected], frames[1:n_expected])]
+    got_dt = [b[0] - a[0] for a, b in zip(got, got[1:])]
+    err = sorted(abs(x - y) for x, y in zip(rec_dt, got_dt))
+    # inter-frame timing within 5 ms (the median is far tighter; the bound is the issue's)
+    assert err[int(0.99 * len(err))] < 0.005, err[-5:]
+
+
+def test_sigkill_then_recover_loses_at_most_the_last_second(tmp_path):
+    from companion.flight import _free_udp_port
+    rec = tmp_path / "killed.mcap"
+    port = _free_udp_port()
+    p = subprocess.Popen([sys.executable, "-m", "sitl", "--scenario", "delivery", "--realtime",
+                          "--link", f"udpout:127.0.0.1:{port}", "--gcs", "none", "--record", str(rec)],
+                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    t_start = time.monotonic()
+    deadline = t_start + 20
+    while (not rec.exists() or rec.stat().st_size < 200_000) and time.monotonic() < deadline:
+        time.sleep(0.05)       # polling a file's growth: the only observable here, bounded by deadline
+    time.sleep(1.5)
+    p.send_signal(signal.SIGKILL)
+    p.wait(timeout=10)
+    sim_at_kill = time.monotonic() - t_start
+    with pytest.raises(Exception):
+        validate(rec)                  # killed: no footer
+    out = tmp_path / "recovered.mcap"
+    r = subprocess.run([sys.executable, "-m", "companion", "recover", str(rec), "-o", str(out)],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    validate(out)
+    last = max(t for t, _, _ in iter_messages(out))
+    # real-time run: sim time tracks wall time since start (start-up counted against us)
+    assert last * 1e-9 >= sim_at_kill - 1.0 - 0.6, (last * 1e-9, sim_at_kill)
+
+
+def _wait_stderr(p, text: str, timeout: float) -> str:
+    """Read the child's stderr until ``text`` appears (bounded), return what was read."""
+    import selectors
+    sel = selectors.DefaultSelector()
+    sel.register(p.stderr, selectors.EVENT_READ)
+    buf = b""
+    deadline = time.monotonic() + timeout
+    while text.encode() not in buf:
+        left = deadline - time.monotonic()
+        assert left > 0, f"timed out waiting for {text!r} in stderr: {buf[-500:]!r}"
+        if sel.select(left):
+            chunk = os.read(p.stderr.fileno(), 4096)
+            assert chunk, f"child closed stderr before {text!r}: {buf[-500:]!r}"
+            buf += chunk
+    return buf.decode(errors="replace")
+
+
+def test_sigint_mid_flight_leaves_a_finished_file(tmp_path):
+    log = tmp_path / "int.mcap"
+    p = subprocess.Popen([sys.executable, "-m", "companion", "fly", "--scenario", "paper",
+                          "--log", str(log), "--realtime"], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    try:
+        _wait_stderr(p, "|e_p|", 60)          # the progress line: flying in OFFBOARD
+    finally:
+        p.send_signal(signal.SIGINT)
+        p.wait(timeout=60)
+    assert p.returncode != 0                  # interrupted, not completed
+    rep = validate(log)
+    assert rep.messages > 100
+    assert "/companion/sample" in topics(log) and "/sitl/truth" in topics(log)
