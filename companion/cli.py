@@ -61,6 +61,9 @@ def build_parser() -> argparse.ArgumentParser:
     sub = ap.add_subparsers(dest="command", required=True)
     _add_fly(sub)
     _add_tools(sub)
+    p = sub.add_parser("bench", help="speed figures: controller, plant, lockstep, recording, link floor")
+    p.add_argument("--json", dest="json_path", default=None, metavar="PATH")
+    p.add_argument("--duration", type=float, default=10.0, help="s of flight per lockstep measurement")
     return ap
 
 
@@ -163,6 +166,9 @@ def main(argv: list[str] | None = None) -> int:
         return _fly(args)
     from companion.errors import CompanionError
     from mavlink_defs.recording.errors import RecordingError
+    if args.command == "bench":
+        from companion.bench import main as bench_main
+        return bench_main((["--json", args.json_path] if args.json_path else []) + ["--duration", str(args.duration)])
     handlers = {"report": _report, "replay": _replay, "export": _export, "recover": _recover}
     try:
         return handlers[args.command](args)

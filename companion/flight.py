@@ -214,6 +214,7 @@ def fly(opts: FlightOptions) -> FlightResult:
         url = opts.connect
     client = None
     samples: list = []
+    fly_wall = fly_sim = None
     step_times: list[float] = []
     completed = False
     t_fc = 0.0
@@ -232,6 +233,7 @@ def fly(opts: FlightOptions) -> FlightResult:
             client.command_blocking(mav.MAV_CMD_SET_MESSAGE_INTERVAL, mid, -1)
 
         phase = "prestream"
+        fly_wall = fly_sim = None
         last_state_us = -1
         t_pre = None
         t_end = None
@@ -293,6 +295,8 @@ def fly(opts: FlightOptions) -> FlightResult:
                             pc = client.command(mav.MAV_CMD_DO_SET_MODE, mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
                                                 MainMode.AUTO, AutoSubMode.LOITER)
                         _event(rec, recording.t_ns, "fly_end", t=state.t)
+                        fly_wall = time.monotonic() - fly_wall0
+                        fly_sim = state.t - fly_sim0
                     continue
 
                 client.send(neutral_setpoint(mode, limits, t_us, state))
@@ -320,6 +324,7 @@ def fly(opts: FlightOptions) -> FlightResult:
                 if phase == "offboard":
                     # Start the flight now: the setpoints OFFBOARD needs are the controller's own.
                     loop.start(state)
+                    fly_wall0, fly_sim0 = time.monotonic(), state.t
                     _event(rec, recording.t_ns, "fly_start", t=state.t, time_usec=t_us)
                     pc = client.command(mav.MAV_CMD_DO_SET_MODE, mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
                                         MainMode.OFFBOARD, 0)
@@ -383,6 +388,8 @@ def fly(opts: FlightOptions) -> FlightResult:
         extra["controller_step_us"] = {"median": float(np.median(st)), "p99": float(np.percentile(st, 99))}
     extra["steps"] = len(step_times)
     extra["link_frames"] = link_counts
+    if fly_wall:
+        extra["fly_wall_s"], extra["fly_sim_s"] = fly_wall, fly_sim   # the controller phase alone
     extra["phase_metrics"] = "spiral" if "whole_flight" in extra else "whole"
     result = FlightResult(scenario=scenario.name, controller=ctrl_name, mode=mode, completed=completed,
                           sim_s=float(t_fc), wall_s=float(time.monotonic() - wall0), log=final_log,

@@ -28,6 +28,7 @@ from mavlink_defs.scenario import load_scenario
 
 __all__ = ["FlightResult", "fly_inprocess", "state_from_estimate", "main"]
 
+LANDED_FROM_FC = False   # State.landed from the FC land detector instead of the truth contact
 ATT_TYPE_MASK = 7     # SET_ATTITUDE_TARGET: attitude + thrust; body rates ignored (PX4 bits 0–2), see report
 
 
@@ -161,7 +162,10 @@ def fly_inprocess(scenario, controller_name: str | None = None, mode: str | None
         tt = veh.t - t0
         ph = traj.phase(tt)
         on_ground = bool(getattr(est, "on_ground", False))
-        landed = on_ground and ph in ("takeoff", "done")   # truth contact stands in for the land detector
+        if fc is not None and LANDED_FROM_FC:
+            landed = fc.landed_state == 1          # MAV_LANDED_STATE_ON_GROUND, as the UDP companion sees it
+        else:
+            landed = on_ground and ph in ("takeoff", "done")   # truth contact stands in for the land detector
         st = state_from_estimate(est, landed)
         ref = traj.sample(tt)
         ph = traj.phase(tt)

@@ -18,7 +18,6 @@ Procedure (per controller, identical for all three):
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import math
 import sys
 import time

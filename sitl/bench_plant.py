@@ -86,6 +86,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seconds", type=float, default=10.0, help="sim time per repeat [s] (≥ 10)")
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--json", default=None, help="write {vehicle: {median_us, p99_us, rtf}} here")
     args = ap.parse_args(argv)
     rows = []
     for name in ("delivery", "paper"):
@@ -117,6 +118,11 @@ def main(argv: list[str] | None = None) -> int:
     for name, a, b, c, d, e, f, g, h in rows:
         print(f"{name:10s} {a:7.1f}µs {b:6.1f}µs {c:6.1f}µs {d:7.1f}µs {e:6.1f}µs {f:8.1f}× {g:8.1f}× {h:7.2f}m")
     print("goal: delivery step ≤ 25 µs median; SITL needs ≥ 40× real time overall")
+    if args.json:
+        import json
+        with open(args.json, "w") as f:
+            json.dump({r[0]: {"median_us": r[1], "p99_us": r[2], "mean_us": r[3], "estimate_us": r[4],
+                              "rtf": r[6]} for r in rows}, f, indent=2)
     return 0
 
 

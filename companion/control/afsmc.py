@@ -18,7 +18,6 @@ Vehicles Subject to Model Uncertainties and External Disturbances" (the project'
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 

@@ -156,7 +156,3 @@ def body_rates_from_euler_rates(roll: float, pitch: float, roll_dot: float, pitc
     return (roll_dot - sp * yaw_dot,
             cr * pitch_dot + sr * cp * yaw_dot,
             -sr * pitch_dot + cr * cp * yaw_dot)
-
-
-def _zeros3() -> NDArray:
-    return np.zeros(3)

@@ -53,11 +53,17 @@ def actuator_setpoint(cmd: WrenchCommand, limits: Limits, time_usec: int, target
         time_usec, 0, target[0], target[1], controls.tolist())
 
 
-def attitude_setpoint(cmd: AttitudeCommand, limits: Limits, time_usec: int, target=(1, 1)):
-    """AttitudeCommand (q_d FLU→ENU, thrust N) → SET_ATTITUDE_TARGET (msg 82), q FRD→NED."""
+def attitude_setpoint(cmd: AttitudeCommand, limits: Limits, time_usec: int, target=(1, 1),
+                      send_rate_ff: bool = False):
+    """AttitudeCommand (q_d FLU→ENU, thrust N) → SET_ATTITUDE_TARGET (msg 82), q FRD→NED.
+
+    Body rates go out as PX4 feed-forward only with ``send_rate_ff``; by default type_mask 7
+    ignores them (measured in-process on the delivery mission: 3.1 cm spiral RMSE without,
+    14 cm with the command filter's rates fed forward into PX4's attitude loop).
+    """
     q = q_ned_frd_from_enu_flu(cmd.q_d)
     thrust = min(max(cmd.thrust / limits.thrust_max, 0.0), 1.0)
-    if cmd.rate_ff is not None:
+    if send_rate_ff and cmd.rate_ff is not None:
         r = frd_from_flu(cmd.rate_ff)
         mask = 0
     else:
