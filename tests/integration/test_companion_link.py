@@ -1,0 +1,71 @@
+"""The companion's link behaviour against a real SITL process (issue 3 "Link", "Bad input")."""
+
+from __future__ import annotations
+
+import json
+import math
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from mavlink_defs.recording.reader import validate
+from tests.integration.test_recording_flights import _wait_stderr
+
+pytestmark = pytest.mark.integration
+
+DATA = Path(__file__).resolve().parents[1] / "data"
+
+
+def test_arming_refused_is_a_one_line_error_naming_command_and_result(tmp_path):
+    out = tmp_path / "r.json"
+    p = subprocess.run([sys.executable, "-m", "companion", "fly", "--scenario", str(DATA / "empty_battery.toml"),
+                        "--quiet", "--log", "none", "--json", str(out)], capture_output=True, text=True, timeout=120)
+    assert p.returncode != 0
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1, p.stderr
+    assert "MAV_CMD_COMPONENT_ARM_DISARM" in lines[0] and "MAV_RESULT_" in lines[0], lines[0]
+    assert not out.exists()
+
+
+def test_autopilot_killed_mid_flight_stops_the_companion_within_3s(tmp_path):
+    from companion.flight import _free_udp_port
+    port = _free_udp_port()
+    log = tmp_path / "lost.mcap"
+    comp = subprocess.Popen([sys.executable, "-m", "companion", "fly", "--scenario", "delivery",
+                             "--connect", f"udpin:127.0.0.1:{port}", "--log", str(log)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    sitl = subprocess.Popen([sys.executable, "-m", "sitl", "--scenario", "delivery", "--realtime",
+                             "--link", f"udpout:127.0.0.1:{port}", "--gcs", "none"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        _wait_stderr(comp, "|e_p|", 60)       # flying
+        sitl.send_signal(signal.SIGKILL)
+        t_kill = time.monotonic()
+        rc = comp.wait(timeout=20)
+        took = time.monotonic() - t_kill
+        err = comp.stderr.read().decode()
+    finally:
+        for p in (comp, sitl):
+            if p.poll() is None:
+                p.kill()
+                p.wait()
+    assert rc != 0
+    assert "heartbeat lost" in err, err[-500:]
+    assert took < 3.0 + 1.5, took             # 3 s of silence, then the error (1 Hz heartbeat jitter)
+    validate(log)                              # and its recording is finished
+
+
+def test_delivery_mission_attitude_mode_completes_and_tracks(tmp_path):
+    out = tmp_path / "r.json"
+    p = subprocess.run([sys.executable, "-m", "companion", "fly", "--scenario", "delivery", "--mode", "attitude",
+                        "--quiet", "--log", "none", "--json", str(out)], capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0, p.stderr
+    r = json.loads(out.read_text())
+    assert r["completed"] and r["mode"] == "attitude" and r["phase_metrics"] == "spiral"
+    rmse = math.sqrt(sum(r["metrics"][a]["rmse"] ** 2 for a in "xyz"))
+    # issue 3's goal is 5 cm of true error; this is against the FC's noisy estimate (1.5 cm σ per axis)
+    assert rmse < 0.05, r["metrics"]
