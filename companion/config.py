@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from mavlink_defs.config import ConfigError, field, from_mapping, load_toml
+from mavlink_defs.config import ConfigError, data_file, field, from_mapping, load_toml
 
 __all__ = ["AFSMCGains", "RFBLGains", "NFTSMCGains", "TrajectoryConfig", "CompanionConfig",
            "GainsFile", "load_companion_config", "load_gains", "gains_path", "GAINS_DIR",
@@ -150,10 +150,7 @@ class GainsFile:
 
 def gains_path(name_or_path: str | Path) -> Path:
     """Bundled gains name → its file; a name with a suffix or slash is a path."""
-    s = str(name_or_path)
-    if s.endswith(".toml") or "/" in s:
-        return Path(s)
-    return GAINS_DIR / f"{s}.toml"
+    return data_file(name_or_path, GAINS_DIR)
 
 
 def load_gains(name_or_path: str | Path) -> GainsFile:

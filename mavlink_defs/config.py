@@ -16,7 +16,7 @@ import typing
 from pathlib import Path
 from typing import Any, TypeVar
 
-__all__ = ["ConfigError", "field", "load_toml", "from_mapping", "to_mapping"]
+__all__ = ["ConfigError", "field", "load_toml", "from_mapping", "to_mapping", "data_file"]
 
 T = TypeVar("T")
 
@@ -40,6 +40,15 @@ def field(default: Any = dataclasses.MISSING, *, range: tuple[float, float] | No
     if default_factory is not dataclasses.MISSING:
         return dataclasses.field(default_factory=default_factory, metadata=md)
     return dataclasses.field(default=default, metadata=md)
+
+
+def data_file(name_or_path: str | Path, directory: Path) -> Path:
+    """A bundled data file's name → ``directory/<name>.toml``; anything with a ``.toml`` suffix
+    or a slash is taken as a path."""
+    s = str(name_or_path)
+    if s.endswith(".toml") or "/" in s:
+        return Path(s)
+    return directory / f"{s}.toml"
 
 
 def load_toml(path: str | Path) -> dict[str, Any]:

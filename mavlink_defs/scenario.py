@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from mavlink_defs.config import ConfigError, field, from_mapping, load_toml
+from mavlink_defs.config import ConfigError, data_file, field, from_mapping, load_toml
 from mavlink_defs.vehicle import Vehicle, load_vehicle
 
 __all__ = ["Run", "Scenario", "load_scenario", "SCENARIO_DIR", "scenario_path"]
@@ -41,10 +41,7 @@ class Scenario:
 
 def scenario_path(name_or_path: str | Path) -> Path:
     """Bundled scenario name → its file; anything with a suffix or a slash is a path."""
-    s = str(name_or_path)
-    if s.endswith(".toml") or "/" in s:
-        return Path(s)
-    return SCENARIO_DIR / f"{s}.toml"
+    return data_file(name_or_path, SCENARIO_DIR)
 
 
 def load_scenario(name_or_path: str | Path) -> Scenario:

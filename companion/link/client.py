@@ -14,6 +14,7 @@ import time
 
 from companion.errors import CommandFailed, CommandTimeout, HeartbeatLost, NoHeartbeat
 from mavlink_defs.mav import connect, mav
+from mavlink_defs.wire import read_datagrams
 
 __all__ = ["MavlinkClient", "PendingCommand", "command_name", "result_name"]
 
@@ -79,51 +80,33 @@ class MavlinkClient:
         return bool(r)
 
     def poll(self) -> list:
+        """Every pending message from the autopilot's system, in order (others counted, dropped)."""
+        msgs, n = read_datagrams(self.conn, self.mav, self.rejected, tap=self._rx_tap)
+        self.rx_frames += n
         out = []
-        conn, parser = self.conn, self.mav
-        while True:
-            try:
-                data = conn.recv()
-            except OSError:
-                self.rejected["socket_error"] += 1
-                break
-            if not data:
-                break
-            if isinstance(data, str):
-                data = data.encode("latin-1")
-            self.rx_frames += 1
-            if self.tap is not None:
-                self.tap("companion.rx", data)
-            try:
-                msgs = parser.parse_buffer(data) or []
-            except Exception:
-                self.rejected["parse_error"] += 1
-                parser.buf = bytearray()
-                parser.buf_index = 0
+        for m in msgs:
+            if m.get_srcSystem() != self.target[0]:
+                self.rejected["other_system"] += 1
                 continue
-            for m in msgs:
-                t = m.get_type()
-                if t == "BAD_DATA" or t.startswith("UNKNOWN"):
-                    self.rejected[t.lower()] += 1
-                    continue
-                if m.get_srcSystem() != self.target[0]:
-                    self.rejected["other_system"] += 1
-                    continue
-                mid = m.get_msgId()
-                if mid == mav.MAVLINK_MSG_ID_HEARTBEAT and m.get_srcComponent() == self.target[1]:
-                    self.last_hb_wall = time.monotonic()
-                    self.autopilot_hb = m
-                elif mid == mav.MAVLINK_MSG_ID_COMMAND_ACK:
-                    p = self.pending.get(m.command)
-                    if p is not None and m.result != mav.MAV_RESULT_IN_PROGRESS:
-                        p.result = m.result
-                elif mid == mav.MAVLINK_MSG_ID_EXTENDED_SYS_STATE:
-                    self.landed_state = m.landed_state
-                elif mid == mav.MAVLINK_MSG_ID_STATUSTEXT:
-                    txt = m.text if isinstance(m.text, str) else m.text.decode(errors="replace")
-                    self.statustext.append(txt.rstrip("\x00"))
-                out.append(m)
+            mid = m.get_msgId()
+            if mid == mav.MAVLINK_MSG_ID_HEARTBEAT and m.get_srcComponent() == self.target[1]:
+                self.last_hb_wall = time.monotonic()
+                self.autopilot_hb = m
+            elif mid == mav.MAVLINK_MSG_ID_COMMAND_ACK:
+                p = self.pending.get(m.command)
+                if p is not None and m.result != mav.MAV_RESULT_IN_PROGRESS:
+                    p.result = m.result
+            elif mid == mav.MAVLINK_MSG_ID_EXTENDED_SYS_STATE:
+                self.landed_state = m.landed_state
+            elif mid == mav.MAVLINK_MSG_ID_STATUSTEXT:
+                txt = m.text if isinstance(m.text, str) else m.text.decode(errors="replace")
+                self.statustext.append(txt.rstrip("\x00"))
+            out.append(m)
         return out
+
+    def _rx_tap(self, data: bytes) -> None:
+        if self.tap is not None:
+            self.tap("companion.rx", data)
 
     # -- heartbeat -------------------------------------------------------------------------
     def heartbeat_tick(self) -> None:

@@ -11,7 +11,8 @@ from __future__ import annotations
 import collections
 import logging
 
-from mavlink_defs.mav import connect, mav
+from mavlink_defs.mav import connect
+from mavlink_defs.wire import read_datagrams
 
 __all__ = ["Endpoint"]
 
@@ -35,43 +36,13 @@ class Endpoint:
 
     def poll(self, max_datagrams: int = 256) -> list:
         """Read every pending datagram (non-blocking); return the valid messages in order."""
-        out = []
-        conn = self.conn
-        parser = self.mav
-        for _ in range(max_datagrams):
-            try:
-                data = conn.recv()
-            except OSError as e:  # e.g. ECONNREFUSED surfaced on a connected socket
-                self.rejected["socket_error"] += 1
-                log.debug("%s recv error: %s", self.name, e)
-                break
-            if not data:
-                break
-            if isinstance(data, str):
-                data = data.encode("latin-1")
-            self.rx_frames += 1
-            if self.tap is not None:
-                self.tap(self.name + ".rx", data)
-            try:
-                msgs = parser.parse_buffer(data)
-            except Exception as e:  # pymavlink raises on some malformed input; never let it escape
-                self.rejected["parse_error"] += 1
-                log.debug("%s parse error: %s", self.name, e)
-                parser.buf = bytearray()
-                parser.buf_index = 0
-                continue
-            if not msgs:
-                continue
-            for m in msgs:
-                t = m.get_type()
-                if t == "BAD_DATA":
-                    reason = getattr(m, "reason", "")
-                    self.rejected["bad_crc" if "crc" in reason.lower() else "bad_data"] += 1
-                elif t == "UNKNOWN" or t.startswith("UNKNOWN"):
-                    self.rejected["unknown_msgid"] += 1
-                else:
-                    out.append(m)
-        return out
+        msgs, n = read_datagrams(self.conn, self.mav, self.rejected, tap=self._rx_tap, max_datagrams=max_datagrams)
+        self.rx_frames += n
+        return msgs
+
+    def _rx_tap(self, data: bytes) -> None:
+        if self.tap is not None:
+            self.tap(self.name + ".rx", data)
 
     def send(self, msg) -> None:
         """Pack ``msg`` (sequence, our ids) and write it; the frame goes to the tap too."""
