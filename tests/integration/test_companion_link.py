@@ -69,3 +69,39 @@ def test_delivery_mission_attitude_mode_completes_and_tracks(tmp_path):
     rmse = math.sqrt(sum(r["metrics"][a]["rmse"] ** 2 for a in "xyz"))
     # issue 3's goal is 5 cm of true error; this is against the FC's noisy estimate (1.5 cm σ per axis)
     assert rmse < 0.05, r["metrics"]
+
+
+def test_command_without_ack_is_retried_then_fails_naming_the_command(tmp_path):
+    """A fake autopilot that only sends heartbeats: the first command times out after retries."""
+    import threading
+    from mavlink_defs.mav import connect, mav
+    from companion.flight import _free_udp_port
+    port = _free_udp_port()
+    stop = threading.Event()
+    seen_cmds = []
+
+    def fake_autopilot():
+        c = connect(f"udpout:127.0.0.1:{port}", source_system=1, source_component=1)
+        while not stop.is_set():
+            c.mav.heartbeat_send(mav.MAV_TYPE_QUADROTOR, mav.MAV_AUTOPILOT_PX4, 0, 0, mav.MAV_STATE_STANDBY)
+            end = time.monotonic() + 0.2
+            while time.monotonic() < end:
+                m = c.recv_match(type="COMMAND_LONG", blocking=True, timeout=0.05)
+                if m is not None:
+                    seen_cmds.append((m.command, m.confirmation))
+        c.close()
+
+    th = threading.Thread(target=fake_autopilot, daemon=True)
+    th.start()
+    try:
+        p = subprocess.run([sys.executable, "-m", "companion", "fly", "--scenario", "paper", "--quiet",
+                            "--connect", f"udpin:127.0.0.1:{port}", "--log", "none"],
+                           capture_output=True, text=True, timeout=60)
+    finally:
+        stop.set()
+        th.join(timeout=5)
+    assert p.returncode != 0
+    assert "MAV_CMD_SET_MESSAGE_INTERVAL" in p.stderr and "no COMMAND_ACK after 4 attempts" in p.stderr, p.stderr
+    # retried with an increasing confirmation field, as the MAVLink command protocol asks
+    confs = [cf for cmd, cf in seen_cmds if cmd == mav.MAV_CMD_SET_MESSAGE_INTERVAL]
+    assert confs[:4] == [0, 1, 2, 3], seen_cmds
