@@ -98,7 +98,7 @@ def _fly(args) -> int:
           f"{'completed' if res.completed else 'NOT completed'}, {res.sim_s:.1f} s flown in {res.wall_s:.1f} s "
           f"(×{res.sim_s / max(res.wall_s, 1e-9):.1f} real time)")
     print(f"errors over the {'spiral phase' if res.extra.get('phase_metrics') == 'spiral' else 'whole flight'} "
-          f"(m, rad); 'win mae' over the steady window {res.steady['range_s']}")
+          f"(m, rad); 'win mae' over the steady window {res.extra['steady_window_s']} s")
     print(format_table(res.table))
     if res.log:
         print(f"recording: {res.log}")

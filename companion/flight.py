@@ -383,6 +383,11 @@ def fly(opts: FlightOptions) -> FlightResult:
                         arr["euler_d"][sel], u=arr["u"][sel], window=window)
     mj = m.to_json()
     steady = mj.pop("window")
+    axes = ("x", "y", "z", "roll", "pitch", "yaw")
+    # "metrics" and "steady" hold the per-axis errors only (issue 3's shape); the rest goes beside
+    extra["details"] = {k: v for k, v in mj.items() if k not in axes}
+    extra["steady_window_s"] = steady.pop("range_s")
+    mj = {a: mj[a] for a in axes}
     if step_times:
         st = np.asarray(step_times) * 1e6
         extra["controller_step_us"] = {"median": float(np.median(st)), "p99": float(np.percentile(st, 99))}

@@ -31,7 +31,7 @@ __all__ = ["LinkSpec", "Runner", "RunnerOptions"]
 log = logging.getLogger("sitl")
 
 TRUTH_RATE_HZ = 50.0
-SPIN_S = 0          # wall s of busy polling for a lockstep answer before blocking in select()
+SPIN_S = 500e-6          # wall s of busy polling for a lockstep answer before blocking in select()
 
 
 @dataclass(frozen=True)
@@ -103,6 +103,8 @@ class Runner:
             "vehicle": {"json": json.dumps(to_mapping(self.scenario.vehicle))},
             "sitl": {"json": json.dumps(self.scenario.sitl)},
         }
+        params = self.fc.params
+        meta["fc_params"] = {name: repr(params.get(name)) for name in params.names()}
         return Recorder(path, profile="sitl", metadata=meta)
 
     def _tap(self, direction: str, data: bytes) -> None:

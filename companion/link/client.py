@@ -19,6 +19,7 @@ from mavlink_defs.wire import read_datagrams
 __all__ = ["MavlinkClient", "PendingCommand", "command_name", "result_name"]
 
 HEARTBEAT_LOSS_S = 3.0
+SPIN_S = 500e-6      # wall s of busy polling before blocking (see wait_readable)
 
 
 def command_name(cmd: int) -> str:
@@ -76,7 +77,18 @@ class MavlinkClient:
             self.tap("companion.tx", bytes(buf))
 
     def wait_readable(self, timeout_s: float) -> bool:
-        r, _, _ = select.select([self.fd], [], [], max(0.0, timeout_s))
+        """True when a datagram is waiting. Spins for up to ``SPIN_S`` first: in lockstep the
+        next state usually comes within ~100 µs, and waking a process blocked in select()
+        costs several times that on a virtual machine."""
+        fds = [self.fd]
+        spin_until = time.perf_counter() + min(SPIN_S, timeout_s)
+        while True:
+            r, _, _ = select.select(fds, [], [], 0.0)
+            if r:
+                return True
+            if time.perf_counter() >= spin_until:
+                break
+        r, _, _ = select.select(fds, [], [], max(0.0, timeout_s - SPIN_S))
         return bool(r)
 
     def poll(self) -> list:
