@@ -33,6 +33,8 @@ def _add_fly(sub) -> None:
     p.add_argument("--json", dest="json_path", default=None, metavar="PATH", help="write the result as JSON")
     p.add_argument("--log", dest="log_path", default=None, metavar="PATH",
                    help="MCAP path (default: logs/<UTC>-<scenario>-<controller>.mcap); 'none' disables")
+    p.add_argument("--gains", default=None, metavar="NAME|PATH",
+                   help="gains file (default: the scenario's, in companion/data/gains/)")
     p.add_argument("--quiet", action="store_true", help="no progress line")
 
 
@@ -85,7 +87,7 @@ def _fly(args) -> int:
     opts = FlightOptions(scenario=args.scenario, controller=args.controller, mode=args.mode,
                          duration=args.duration, connect=args.connect, lockstep=args.lockstep,
                          seed=args.seed, json_path=args.json_path, log_path=log_path,
-                         progress=not args.quiet)
+                         progress=not args.quiet, gains=args.gains)
     try:
         res = fly(opts)
     except (CompanionError, ConfigError, ValueError) as e:

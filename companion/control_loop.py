@@ -34,14 +34,16 @@ class Sample:
 class ControlLoop:
     """Trajectory + controller + wire encoding for one flight."""
 
-    def __init__(self, scenario: Scenario, controller_name: str, mode: str, duration: float | None = None):
-        from companion.config import load_companion_config
+    def __init__(self, scenario: Scenario, controller_name: str, mode: str, duration: float | None = None,
+                 gains: str | None = None):
+        from companion.config import gains_path, load_companion_config
         from companion.control.registry import controller_from_scenario
         self.scenario = scenario
         self.ccfg = load_companion_config(scenario)
         self.name = controller_name
         self.mode = mode
-        self.controller = controller_from_scenario(scenario, controller_name, mode)
+        self.gains_path = str(gains_path(gains or self.ccfg.gains).resolve())
+        self.controller = controller_from_scenario(scenario, controller_name, mode, self.gains_path)
         self.rate_hz = float(self.controller.rate_hz)
         self.limits = scenario.vehicle.limits
         self.duration_override = duration
@@ -87,7 +89,7 @@ class ControlLoop:
 
 
 def build_loop(scenario: Scenario, controller: str | None, mode: str | None,
-               duration: float | None = None) -> ControlLoop:
+               duration: float | None = None, gains: str | None = None) -> ControlLoop:
     """ControlLoop with the scenario's defaults for controller and mode where None."""
     from companion.config import load_companion_config
     from companion.errors import ScenarioError
@@ -95,7 +97,7 @@ def build_loop(scenario: Scenario, controller: str | None, mode: str | None,
     mode = mode or cc.mode
     if mode not in ("actuator", "attitude"):
         raise ScenarioError(f"unknown mode {mode!r}: use actuator or attitude")
-    return ControlLoop(scenario, controller or cc.controller, mode, duration)
+    return ControlLoop(scenario, controller or cc.controller, mode, duration, gains)
 
 
 def command_vector(cmd) -> np.ndarray:

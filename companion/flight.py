@@ -76,7 +76,7 @@ QUIET_STREAMS = (mav.MAVLINK_MSG_ID_ATTITUDE, mav.MAVLINK_MSG_ID_ATTITUDE_QUATER
 
 @dataclass
 class FlightOptions:
-    scenario: str = "paper"
+    scenario: "str | Scenario" = "paper"   # bundled name, path, or an already loaded Scenario
     controller: str | None = None
     mode: str | None = None
     duration: float | None = None
@@ -86,6 +86,8 @@ class FlightOptions:
     json_path: str | None = None
     log_path: str | None = None          # None: logs/<UTC>-<scenario>-<controller>.mcap; "" : no recording
     progress: bool = True
+    gains: str | None = None             # gains file (name or path); None: the scenario's
+    spin_s: float | None = None          # link busy-poll before blocking; 0 when sharing a process
 
 
 @dataclass
@@ -182,8 +184,8 @@ def fly(opts: FlightOptions) -> FlightResult:
     """Fly one flight; raises ``CompanionError`` (or ``ConfigError``) with a one-line reason."""
     from companion.metrics import compute_metrics
 
-    scenario = load_scenario(opts.scenario)
-    loop = build_loop(scenario, opts.controller, opts.mode, opts.duration)
+    scenario = opts.scenario if isinstance(opts.scenario, Scenario) else load_scenario(opts.scenario)
+    loop = build_loop(scenario, opts.controller, opts.mode, opts.duration, opts.gains)
     ctrl_name, mode, rate_hz, limits = loop.name, loop.mode, loop.rate_hz, loop.limits
     seed = scenario.run.seed if opts.seed is None else opts.seed
     wall0 = time.monotonic()
@@ -201,7 +203,8 @@ def fly(opts: FlightOptions) -> FlightResult:
             "flight": {"scenario": scenario.name, "scenario_path": str(scenario.path),
                        "scenario_sha256": scenario.sha256, "controller": ctrl_name, "mode": mode,
                        "seed": str(seed), "lockstep": str(opts.lockstep), "rate_hz": str(rate_hz),
-                       "duration": "" if opts.duration is None else repr(opts.duration)},
+                       "duration": "" if opts.duration is None else repr(opts.duration),
+                       "gains": loop.gains_path},
             "companion": {"json": json.dumps(scenario.companion)},
             "versions": _versions()}
     recording = _Recording(own_log, meta)
@@ -219,7 +222,7 @@ def fly(opts: FlightOptions) -> FlightResult:
     completed = False
     t_fc = 0.0
     try:
-        client = MavlinkClient(url, tap=recording.tap if recording.rec is not None else None)
+        client = MavlinkClient(url, tap=recording.tap if recording.rec is not None else None, spin_s=opts.spin_s)
         if opts.connect is None:
             sitl = _Sitl(scenario, port, opts.lockstep, seed, sitl_log)
         try:
@@ -365,6 +368,7 @@ def fly(opts: FlightOptions) -> FlightResult:
            "p_d": np.array([s_.ref.p for s_ in samples]), "euler": np.array([s_.state.euler for s_ in samples]),
            "euler_d": np.array([np.asarray(s_.internals.get("euler_d", (0.0, 0.0, s_.ref.yaw))) for s_ in samples]),
            "u": np.array([command_vector(s_.command) for s_ in samples])}
+    samples_list = samples
     samples = {"phase": [s_.phase for s_ in samples]}
     if not len(arr["t"]):
         raise CompanionError("the flight ended before any controller step")
@@ -400,4 +404,5 @@ def fly(opts: FlightOptions) -> FlightResult:
                           sim_s=float(t_fc), wall_s=float(time.monotonic() - wall0), log=final_log,
                           metrics=mj, steady=steady, extra=extra)
     result.table = m
+    result.samples = samples_list     # the per-step samples (not in the JSON)
     return result

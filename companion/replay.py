@@ -96,7 +96,7 @@ def check(path: str | Path) -> CheckResult:
     if scenario.sha256 != fl.get("scenario_sha256", scenario.sha256):
         raise CompanionError(f"{path}: scenario file {scenario.path} changed since the recording")
     duration = float(fl["duration"]) if fl.get("duration") else None
-    loop = build_loop(scenario, fl["controller"], fl["mode"], duration)
+    loop = build_loop(scenario, fl["controller"], fl["mode"], duration, fl.get("gains") or None)
 
     events = {d["event"]: d for _, _, d in iter_json(path, "/companion/events")}
     if "fly_start" not in events:

@@ -52,6 +52,7 @@ class Disturbance:
     enabled: bool = False
     torque_is_acceleration: bool = False   # True: δb read as rad/s² and multiplied by the true J
     scale: float = field(1.0, range=(0.0, 10.0))   # multiplies δa and δb (1 = the paper's values)
+    phase_s: float = field(0.0, range=(-1e4, 1e4))  # s, time offset of every sinusoid (Monte Carlo draws)
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)

@@ -49,6 +49,7 @@ class RunnerOptions:
     lockstep_hold_s: float = 30.0       # wall s the lockstep clock waits at t = 0 for a client
     duration_s: float | None = None     # stop after this much sim time (None: run until signalled)
     record: str | None = None           # MCAP path
+    spin_s: float = SPIN_S              # busy-poll before blocking (0 when sharing a process and its GIL)
 
 
 class Runner:
@@ -78,7 +79,10 @@ class Runner:
             ep = Endpoint(spec.url, spec.name, tap=tap)
             ep.scheduler = StreamScheduler(spec.rates)
             self.endpoints.append(ep)
-        self._fds = [ep.fd for ep in self.endpoints]
+        self._wake_r, self._wake_w = os.pipe()
+        os.set_blocking(self._wake_r, False)
+        os.set_blocking(self._wake_w, False)
+        self._fds = [ep.fd for ep in self.endpoints] + [self._wake_r]
         self.mode = ClockMode.FROZEN if opts.lockstep else ClockMode.FREE
         self.pacer = Pacer()
         self.stop = False
@@ -145,7 +149,7 @@ class Runner:
     def _wait_answer(self, t_state_us: int) -> None:
         # Spin briefly on non-blocking reads first: the answer usually comes within ~100 µs,
         # and a sleep/wake cycle through select() costs about as much again.
-        spin_until = time.perf_counter() + SPIN_S
+        spin_until = time.perf_counter() + self.opts.spin_s
         while time.perf_counter() < spin_until:
             self._poll()
             if self._answered(t_state_us):
@@ -270,13 +274,17 @@ class Runner:
         for ep in self.endpoints:
             ep.close()
 
+    def request_stop(self) -> None:
+        """Stop the loop from another thread; the wake-up pipe breaks any select() wait."""
+        self.stop = True
+        try:
+            os.write(self._wake_w, b"x")
+        except OSError:
+            pass
+
     def install_signal_handlers(self) -> None:
-        """SIGINT/SIGTERM stop the loop at once: the wake-up pipe breaks any select() wait."""
-        r, w = os.pipe()
-        os.set_blocking(r, False)
-        os.set_blocking(w, False)
-        signal.set_wakeup_fd(w)
-        self._fds.append(r)
+        """SIGINT/SIGTERM stop the loop at once (the wake-up pipe breaks any select() wait)."""
+        signal.set_wakeup_fd(self._wake_w)
 
         def _stop(signum, frame):
             self.stop = True

@@ -88,7 +88,7 @@ class SimVehicle:
         self.inertia_true = J
         self.disturbance = PaperDisturbance(enabled=cfg.disturbance.enabled, inertia=J,
                                             torque_is_acceleration=cfg.disturbance.torque_is_acceleration,
-                                            scale=cfg.disturbance.scale)
+                                            scale=cfg.disturbance.scale, phase_s=cfg.disturbance.phase_s)
         ini = cfg.initial
         p_ned = tuple(frames.ned_from_enu(ini.position_enu).tolist())
         v_ned = tuple(frames.ned_from_enu(ini.velocity_enu).tolist())

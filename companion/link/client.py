@@ -47,8 +47,10 @@ class MavlinkClient:
     """Non-blocking MAVLink client; ``poll()`` returns new messages, commands are tracked."""
 
     def __init__(self, url: str, *, sysid: int = 1, compid: int = mav.MAV_COMP_ID_ONBOARD_COMPUTER,
-                 target=(1, 1), tap=None, ack_timeout_s: float = 0.5, retries: int = 3) -> None:
+                 target=(1, 1), tap=None, ack_timeout_s: float = 0.5, retries: int = 3,
+                 spin_s: float | None = None) -> None:
         self.url = url
+        self.spin_s = SPIN_S if spin_s is None else spin_s
         self.conn = connect(url, source_system=sysid, source_component=compid)
         self.mav = self.conn.mav
         self.fd = self.conn.fd
@@ -81,14 +83,15 @@ class MavlinkClient:
         next state usually comes within ~100 µs, and waking a process blocked in select()
         costs several times that on a virtual machine."""
         fds = [self.fd]
-        spin_until = time.perf_counter() + min(SPIN_S, timeout_s)
+        spin = min(self.spin_s, timeout_s)
+        spin_until = time.perf_counter() + spin
         while True:
             r, _, _ = select.select(fds, [], [], 0.0)
             if r:
                 return True
             if time.perf_counter() >= spin_until:
                 break
-        r, _, _ = select.select(fds, [], [], max(0.0, timeout_s - SPIN_S))
+        r, _, _ = select.select(fds, [], [], max(0.0, timeout_s - spin))
         return bool(r)
 
     def poll(self) -> list:

@@ -30,11 +30,12 @@ class PaperDisturbance:
         Multiplies δa and δb (1 = the paper's values).
     """
 
-    __slots__ = ("enabled", "_sa", "_sb", "_t", "_v", "_te", "_ve")
+    __slots__ = ("enabled", "_sa", "_sb", "_t", "_v", "_te", "_ve", "_ph")
 
     def __init__(self, *, enabled: bool, inertia: Sequence[float], torque_is_acceleration: bool,
-                 scale: float = 1.0) -> None:
+                 scale: float = 1.0, phase_s: float = 0.0) -> None:
         self.enabled = bool(enabled)
+        self._ph = float(phase_s)   # time offset of every sinusoid [s] (Monte Carlo draws)
         self._sa = float(scale)
         if torque_is_acceleration:
             self._sb = tuple(scale * float(j) for j in inertia)
@@ -49,7 +50,8 @@ class PaperDisturbance:
         """δa(t) [N], world ENU (z up)."""
         if not self.enabled:
             return (0.0, 0.0, 0.0)
-        s, c = math.sin(t), math.cos(t)
+        tp = t + self._ph
+        s, c = math.sin(tp), math.cos(tp)
         a = self._sa
         return (a * 0.8 * s, a * (0.2 * c + 0.4 * s), a * 2.1)
 
@@ -58,7 +60,8 @@ class PaperDisturbance:
         if not self.enabled:
             return (0.0, 0.0, 0.0)
         bx, by, bz = self._sb
-        return (bx * (0.4 + 0.3 * math.sin(8.0 * t)), by * 0.75, bz * (1.8 + 0.35 * math.cos(40.0 * t)))
+        tp = t + self._ph
+        return (bx * (0.4 + 0.3 * math.sin(8.0 * tp)), by * 0.75, bz * (1.8 + 0.35 * math.cos(40.0 * tp)))
 
     def enu_flu(self, t: float) -> tuple[float, float, float, float, float, float]:
         """(δa ENU [N], δb FLU [N·m]) at t, one call for the Euler plant's hot path."""
@@ -66,12 +69,13 @@ class PaperDisturbance:
             return self._ve
         if not self.enabled:
             return (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-        s, c = math.sin(t), math.cos(t)
+        tp = t + self._ph
+        s, c = math.sin(tp), math.cos(tp)
         a = self._sa
         bx, by, bz = self._sb
         self._te = t
         self._ve = v = (a * 0.8 * s, a * (0.2 * c + 0.4 * s), a * 2.1,
-                bx * (0.4 + 0.3 * math.sin(8.0 * t)), by * 0.75, bz * (1.8 + 0.35 * math.cos(40.0 * t)))
+                bx * (0.4 + 0.3 * math.sin(8.0 * tp)), by * 0.75, bz * (1.8 + 0.35 * math.cos(40.0 * tp)))
         return v
 
     def ned_frd(self, t: float) -> tuple[float, float, float, float, float, float]:
@@ -80,10 +84,11 @@ class PaperDisturbance:
             return self._v
         if not self.enabled:
             return (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-        s, c = math.sin(t), math.cos(t)
+        tp = t + self._ph
+        s, c = math.sin(tp), math.cos(tp)
         a = self._sa
         bx, by, bz = self._sb
         self._t = t
         self._v = v = (a * (0.2 * c + 0.4 * s), a * 0.8 * s, -a * 2.1,
-                bx * (0.4 + 0.3 * math.sin(8.0 * t)), -by * 0.75, -bz * (1.8 + 0.35 * math.cos(40.0 * t)))
+                bx * (0.4 + 0.3 * math.sin(8.0 * tp)), -by * 0.75, -bz * (1.8 + 0.35 * math.cos(40.0 * tp)))
         return v
