@@ -88,6 +88,7 @@ class FlightOptions:
     progress: bool = True
     gains: str | None = None             # gains file (name or path); None: the scenario's
     spin_s: float | None = None          # link busy-poll before blocking; 0 when sharing a process
+    pump: object = None                  # in-process: called instead of blocking (advances the SITL)
 
 
 @dataclass
@@ -222,7 +223,8 @@ def fly(opts: FlightOptions) -> FlightResult:
     completed = False
     t_fc = 0.0
     try:
-        client = MavlinkClient(url, tap=recording.tap if recording.rec is not None else None, spin_s=opts.spin_s)
+        client = MavlinkClient(url, tap=recording.tap if recording.rec is not None else None, spin_s=opts.spin_s,
+                               pump=opts.pump)
         if opts.connect is None:
             sitl = _Sitl(scenario, port, opts.lockstep, seed, sitl_log)
         try:
@@ -272,37 +274,9 @@ def fly(opts: FlightOptions) -> FlightResult:
                 hb = client.autopilot_hb
                 armed = bool(hb.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED) if hb is not None else False
 
-                if phase == "fly":
-                    c0 = time.perf_counter()
-                    sp, smp = loop.step(state, t_us)
-                    step_times.append(time.perf_counter() - c0)
-                    client.send(sp)
-                    samples.append(smp)
-                    if rec is not None:
-                        rec.json("/companion/internals", "companion.Internals", INTERNALS_SCHEMA,
-                                 _jsonable(smp.internals), recording.t_ns)
-                        rec.json("/companion/sample", "companion.Sample", SAMPLE_SCHEMA,
-                                 {"t": smp.t, "phase": smp.phase, "p": smp.state.p.tolist(),
-                                  "p_d": smp.ref.p.tolist(), "euler": smp.state.euler.tolist(),
-                                  "euler_d": list(smp.internals.get("euler_d", (0.0, 0.0, smp.ref.yaw))),
-                                  "u": command_vector(smp.command).tolist()}, recording.t_ns)
-                        rec.pose_in_frame("/companion/reference", recording.t_ns, "world", smp.ref.p,
-                                          (1.0, 0.0, 0.0, 0.0))
-                    if pc is not None and client.take_result(pc) is not None:
-                        pc = None   # OFFBOARD accepted (take_result raises when refused)
-                    if loop.done(state):
-                        phase, t_end = "end", state.t
-                        if loop.lands_at_end:
-                            pc = client.command(mav.MAV_CMD_NAV_LAND, 0, 0, 0, math.nan, math.nan, math.nan, math.nan)
-                        else:
-                            pc = client.command(mav.MAV_CMD_DO_SET_MODE, mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
-                                                MainMode.AUTO, AutoSubMode.LOITER)
-                        _event(rec, recording.t_ns, "fly_end", t=state.t)
-                        fly_wall = time.monotonic() - fly_wall0
-                        fly_sim = state.t - fly_sim0
-                    continue
-
-                client.send(neutral_setpoint(mode, limits, t_us, state))
+                # Per state: phase transitions first, and any command they send goes out
+                # before the setpoint that answers this state, so the SITL has read it when it
+                # moves on (UDP keeps the order of one socket): the run cannot depend on timing.
                 if phase == "prestream":
                     t_pre = state.t if t_pre is None else t_pre
                     if state.t - t_pre >= PRESTREAM_S:
@@ -321,17 +295,50 @@ def fly(opts: FlightOptions) -> FlightResult:
                     if pc is None and (not loop.lands_at_end or not armed):
                         completed = True
                         phase = "done"
+                        client.send(neutral_setpoint(mode, limits, t_us, state))
                         break
                     if state.t - t_end > LAND_TIMEOUT_S:
                         raise CompanionError(f"landing did not finish within {LAND_TIMEOUT_S:g} s")
                 if phase == "offboard":
-                    # Start the flight now: the setpoints OFFBOARD needs are the controller's own.
+                    # Start the flight at this state: OFFBOARD is requested, and this state is
+                    # answered with the controller's first setpoint (PX4 wants setpoints first).
                     loop.start(state)
                     fly_wall0, fly_sim0 = time.monotonic(), state.t
                     _event(rec, recording.t_ns, "fly_start", t=state.t, time_usec=t_us)
                     pc = client.command(mav.MAV_CMD_DO_SET_MODE, mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
                                         MainMode.OFFBOARD, 0)
                     phase = "fly"
+                if phase != "fly":
+                    client.send(neutral_setpoint(mode, limits, t_us, state))
+                    continue
+
+                c0 = time.perf_counter()
+                sp, smp = loop.step(state, t_us)
+                step_times.append(time.perf_counter() - c0)
+                samples.append(smp)
+                if rec is not None:
+                    rec.json("/companion/internals", "companion.Internals", INTERNALS_SCHEMA,
+                             _jsonable(smp.internals), recording.t_ns)
+                    rec.json("/companion/sample", "companion.Sample", SAMPLE_SCHEMA,
+                             {"t": smp.t, "phase": smp.phase, "p": smp.state.p.tolist(),
+                              "p_d": smp.ref.p.tolist(), "euler": smp.state.euler.tolist(),
+                              "euler_d": list(smp.internals.get("euler_d", (0.0, 0.0, smp.ref.yaw))),
+                              "u": command_vector(smp.command).tolist()}, recording.t_ns)
+                    rec.pose_in_frame("/companion/reference", recording.t_ns, "world", smp.ref.p,
+                                      (1.0, 0.0, 0.0, 0.0))
+                if pc is not None and pc.cmd == mav.MAV_CMD_DO_SET_MODE and client.take_result(pc) is not None:
+                    pc = None   # OFFBOARD accepted (take_result raises when refused)
+                if loop.done(state):
+                    phase, t_end = "end", state.t
+                    if loop.lands_at_end:
+                        pc = client.command(mav.MAV_CMD_NAV_LAND, 0, 0, 0, math.nan, math.nan, math.nan, math.nan)
+                    else:
+                        pc = client.command(mav.MAV_CMD_DO_SET_MODE, mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+                                            MainMode.AUTO, AutoSubMode.LOITER)
+                    _event(rec, recording.t_ns, "fly_end", t=state.t)
+                    fly_wall = time.monotonic() - fly_wall0
+                    fly_sim = state.t - fly_sim0
+                client.send(sp)
             if opts.progress and time.monotonic() - last_print > 1.0:
                 last_print = time.monotonic()
                 msg = f"\r{phase:9s} t={t_fc:7.2f} s"

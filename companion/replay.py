@@ -130,8 +130,7 @@ def check(path: str | Path) -> CheckResult:
     for i, (m, ls) in enumerate(states):
         state = loop.state(m, ls)
         if i == 0:
-            loop.start(state)     # as in flight: the start state is answered before the first step
-            continue
+            loop.start(state)     # as in flight: the first step answers the start state itself
         if state.t > end_t:
             break
         sp, _ = loop.step(state, int(m.time_usec))

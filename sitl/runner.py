@@ -146,7 +146,9 @@ class Runner:
             return False
         return last == t_state_us or (last % 1000 == 0 and last == (t_state_us // 1000) * 1000)
 
-    def _wait_answer(self, t_state_us: int) -> None:
+    def _await_answer(self, t_state_us: int):
+        """Generator: returns once the answer to the state stamped ``t_state_us`` is in, or the
+        lockstep timed out (then the clock free-runs); yields how long the driver may block."""
         # Spin briefly on non-blocking reads first: the answer usually comes within ~100 µs,
         # and a sleep/wake cycle through select() costs about as much again.
         spin_until = time.perf_counter() + self.opts.spin_s
@@ -155,6 +157,7 @@ class Runner:
             if self._answered(t_state_us):
                 return
         deadline = time.monotonic() + self.opts.lockstep_timeout_s
+        self._poll()
         while not self._answered(t_state_us) and not self.stop:
             remaining = deadline - time.monotonic()
             if remaining <= 0:
@@ -164,9 +167,8 @@ class Runner:
                 self._status(f"lockstep: no setpoint for t={t_state_us} us within "
                              f"{self.opts.lockstep_timeout_s:g} s, free-running", mav.MAV_SEVERITY_WARNING)
                 return
-            r, _, _ = select.select(self._fds, [], [], remaining)
-            if r:
-                self._poll()
+            yield remaining
+            self._poll()
 
     def _send_telemetry(self, sched_us: int) -> bool:
         """Send what is due; True if a state message (ODOMETRY) went out."""
@@ -189,7 +191,19 @@ class Runner:
         rec.frame_transform(t_ns, "world", "base_link", p_enu, q_enu)
 
     def run(self) -> int:
-        """Loop until stopped; returns the process exit code."""
+        """Loop until stopped (blocking on the links between steps); returns the exit code."""
+        try:
+            for wait_s in self.steps():
+                if wait_s > 0:
+                    select.select(self._fds, [], [], wait_s)
+        finally:
+            self.close()
+        return 0
+
+    def steps(self):
+        """The main loop as a generator: it yields whenever it has nothing to do until input
+        arrives, with the longest time [s] the driver may block. ``run`` blocks in select();
+        an in-process driver (``harness.engine``) runs the companion instead."""
         veh, fc = self.veh, self.fc
         dt = veh.dt
         dt_us = int(round(dt * 1e6))
@@ -202,62 +216,58 @@ class Runner:
         est = None
         fc.set_battery(veh.battery_voltage / cells, veh.battery_remaining)
         self.pacer.rebase(0)
-        try:
-            while not self.stop:
-                if self.mode is not ClockMode.ENGAGED:
-                    self._poll()     # when engaged, input is read while waiting for each answer
-                if self.mode is not ClockMode.FROZEN or est is None:
-                    # one estimate per tick of sim time: while frozen no noise is drawn, so
-                    # the wall time spent waiting for a client cannot change the run
-                    est = veh.estimate()
-                self.builder.set_tick(self.t_us, est)
-                if self.mode is ClockMode.FROZEN:
-                    # t stays 0: stream by wall clock until a client answers a state message.
-                    sched_us = Pacer.now_us() - self._wall_sched_us0
-                    if self._send_telemetry(sched_us):
-                        self._last_state_us = 0
-                    if self.handler.last_setpoint_time_us == 0:
-                        self.mode = ClockMode.ENGAGED
-                        for ep in self.endpoints:
-                            ep.scheduler.rebase(0)
-                        log.info("lockstep engaged")
-                    elif self.handler.setpoints_accepted > 0 or time.monotonic() > frozen_deadline:
-                        self.mode = ClockMode.FREE
-                        self.pacer.rebase(0)
-                        self._status("lockstep: client does not answer state messages, free-running")
-                    else:
-                        select.select(self._fds, [], [], 0.002)
-                    self._broadcast_fc_text()
-                    continue
-                sent_state = self._send_telemetry(self.t_us)
-                if sent_state:
-                    self._last_state_us = self.t_us
-                if self.mode is ClockMode.ENGAGED and sent_state:
-                    self._wait_answer(self.t_us)
-                elif self.mode is ClockMode.FREE and self.opts.lockstep and self._answered(self._last_state_us):
-                    self.mode = ClockMode.ENGAGED     # a client answers again: back to lockstep
-                    self._status("lockstep: re-engaged")
-                if self.hold_until_offboard and fc.offboard_active:
-                    self.hold_until_offboard = False
-                    veh.hold(False)
-                wrench = fc.update(self.t_us * 1e-6, dt, est)
-                veh.step(wrench, fc.armed)
-                self.t_us += dt_us
-                tick += 1
-                if tick % bat_every == 0:
-                    fc.set_battery(veh.battery_voltage / cells, veh.battery_remaining)
+        while not self.stop:
+            if self.mode is not ClockMode.ENGAGED:
+                self._poll()     # when engaged, input is read while waiting for each answer
+            if self.mode is not ClockMode.FROZEN or est is None:
+                # one estimate per tick of sim time: while frozen no noise is drawn, so
+                # the wall time spent waiting for a client cannot change the run
+                est = veh.estimate()
+            self.builder.set_tick(self.t_us, est)
+            if self.mode is ClockMode.FROZEN:
+                # t stays 0: stream by wall clock until a client answers a state message.
+                sched_us = Pacer.now_us() - self._wall_sched_us0
+                if self._send_telemetry(sched_us):
+                    self._last_state_us = 0
+                if self.handler.last_setpoint_time_us == 0:
+                    self.mode = ClockMode.ENGAGED
+                    for ep in self.endpoints:
+                        ep.scheduler.rebase(0)
+                    log.info("lockstep engaged")
+                elif self.handler.setpoints_accepted > 0 or time.monotonic() > frozen_deadline:
+                    self.mode = ClockMode.FREE
+                    self.pacer.rebase(0)
+                    self._status("lockstep: client does not answer state messages, free-running")
+                else:
+                    yield 0.002
                 self._broadcast_fc_text()
-                if self.recorder is not None and tick % truth_every == 0:
-                    self._record_truth()
-                if end_us is not None and self.t_us >= end_us:
-                    break
-                if self.mode is ClockMode.FREE:
-                    w = self.pacer.wait_s(self.t_us)
-                    if w > 0.0005:
-                        r, _, _ = select.select(self._fds, [], [], w)
-        finally:
-            self.close()
-        return 0
+                continue
+            sent_state = self._send_telemetry(self.t_us)
+            if sent_state:
+                self._last_state_us = self.t_us
+            if self.mode is ClockMode.ENGAGED and sent_state:
+                yield from self._await_answer(self.t_us)
+            elif self.mode is ClockMode.FREE and self.opts.lockstep and self._answered(self._last_state_us):
+                self.mode = ClockMode.ENGAGED     # a client answers again: back to lockstep
+                self._status("lockstep: re-engaged")
+            if self.hold_until_offboard and fc.offboard_active:
+                self.hold_until_offboard = False
+                veh.hold(False)
+            wrench = fc.update(self.t_us * 1e-6, dt, est)
+            veh.step(wrench, fc.armed)
+            self.t_us += dt_us
+            tick += 1
+            if tick % bat_every == 0:
+                fc.set_battery(veh.battery_voltage / cells, veh.battery_remaining)
+            self._broadcast_fc_text()
+            if self.recorder is not None and tick % truth_every == 0:
+                self._record_truth()
+            if end_us is not None and self.t_us >= end_us:
+                break
+            if self.mode is ClockMode.FREE:
+                w = self.pacer.wait_s(self.t_us)
+                if w > 0.0005:
+                    yield w
 
     def close(self) -> None:
         if self.recorder is not None:

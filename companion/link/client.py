@@ -48,9 +48,10 @@ class MavlinkClient:
 
     def __init__(self, url: str, *, sysid: int = 1, compid: int = mav.MAV_COMP_ID_ONBOARD_COMPUTER,
                  target=(1, 1), tap=None, ack_timeout_s: float = 0.5, retries: int = 3,
-                 spin_s: float | None = None) -> None:
+                 spin_s: float | None = None, pump=None) -> None:
         self.url = url
         self.spin_s = SPIN_S if spin_s is None else spin_s
+        self.pump = pump     # in-process: advances the peer instead of blocking (harness.engine)
         self.conn = connect(url, source_system=sysid, source_component=compid)
         self.mav = self.conn.mav
         self.fd = self.conn.fd
@@ -83,6 +84,15 @@ class MavlinkClient:
         next state usually comes within ~100 µs, and waking a process blocked in select()
         costs several times that on a virtual machine."""
         fds = [self.fd]
+        if self.pump is not None:
+            deadline = time.monotonic() + timeout_s
+            while True:
+                r, _, _ = select.select(fds, [], [], 0.0)
+                if r:
+                    return True
+                if time.monotonic() >= deadline:
+                    return False
+                self.pump()
         spin = min(self.spin_s, timeout_s)
         spin_until = time.perf_counter() + spin
         while True:

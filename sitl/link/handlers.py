@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import collections
 import math
+import struct
 
 from mavlink_defs.mav import mav
 
@@ -24,6 +25,20 @@ _STATUSTEXT_LEN = 50
 
 def _param_id(name: str) -> str:
     return name[:16]
+
+
+_INT_PARAM_TYPES = frozenset((mav.MAV_PARAM_TYPE_UINT8, mav.MAV_PARAM_TYPE_INT8, mav.MAV_PARAM_TYPE_UINT16,
+                              mav.MAV_PARAM_TYPE_INT16, mav.MAV_PARAM_TYPE_UINT32, mav.MAV_PARAM_TYPE_INT32))
+
+
+def _wire_from_int32(value: float) -> float:
+    """INT32 parameter → param_value float carrying the int's bytes (PX4's bytewise encoding)."""
+    return struct.unpack("<f", struct.pack("<i", int(value)))[0]
+
+
+def _int32_from_wire(value: float) -> int:
+    """param_value float carrying an int's bytes → the int (inverse of ``_wire_from_int32``)."""
+    return struct.unpack("<i", struct.pack("<f", value))[0]
 
 
 class Handler:
@@ -144,8 +159,12 @@ class Handler:
     # -- parameters ------------------------------------------------------------------------
     def _param_value(self, name: str):
         pt = self.fc.params
+        ptype = pt.type_of(name)
+        value = float(pt.get(name))
+        if ptype == mav.MAV_PARAM_TYPE_INT32:
+            value = _wire_from_int32(value)   # PX4 sends INT32 bytewise (MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE)
         return mav.MAVLink_param_value_message(
-            _param_id(name).encode(), float(pt.get(name)), pt.type_of(name), len(pt.names()), pt.index(name))
+            _param_id(name).encode(), value, ptype, len(pt.names()), pt.index(name))
 
     def _param_request_list(self, ep, msg, t_us):
         if not self._for_us(msg):
@@ -179,7 +198,14 @@ class Handler:
             self.rejected["param_unknown"] += 1
             self.statustext(ep, mav.MAV_SEVERITY_WARNING, f"param {pid} unknown")
             return
-        if not self.fc.params.set(name, msg.param_value):
+        value = msg.param_value
+        if self.fc.params.type_of(name) == mav.MAV_PARAM_TYPE_INT32:
+            # Bytewise, as PX4 reads it, when the sender declares an integer type (MAVSDK, QGC, MAVProxy
+            # with PX4). Deviation: a sender declaring REAL32 with an integral value is read as a C cast,
+            # where PX4 would reinterpret the bytes; nothing valid is lost by being lenient.
+            if msg.param_type in _INT_PARAM_TYPES or not (math.isfinite(value) and value == int(value)):
+                value = float(_int32_from_wire(value))
+        if not self.fc.params.set(name, value):
             self.rejected["param_range"] += 1
             self.statustext(ep, mav.MAV_SEVERITY_WARNING, f"param {name}: {msg.param_value} rejected")
         ep.send(self._param_value(name))   # echo the value now in force (PX4 does the same)

@@ -12,12 +12,15 @@ import math
 from mavlink_defs.frames import euler_from_quat
 from mavlink_defs.mav import mav
 
-__all__ = ["Builder", "HOME_LAT_DEG", "HOME_LON_DEG", "HOME_ALT_M"]
+__all__ = ["Builder", "HOME_LAT_DEG", "HOME_LON_DEG", "HOME_ALT_M", "CAPABILITY_SET_ACTUATOR_TARGET"]
 
 HOME_LAT_DEG = 47.397742
 HOME_LON_DEG = 8.545594
 HOME_ALT_M = 488.0
 _R_EARTH = 6378137.0
+# MAV_PROTOCOL_CAPABILITY_SET_ACTUATOR_TARGET (bit 10): PX4 ≤ v1.13 sets it; current common.xml
+# renamed the bit RESERVED3 when msg 139 was deprecated, so the generated dialect has no name for it.
+CAPABILITY_SET_ACTUATOR_TARGET = 1 << 10
 _NAN = float("nan")
 
 
@@ -206,11 +209,13 @@ class Builder:
         return mav.MAVLink_vfr_hud_message(gs, gs, hdg, thr, HOME_ALT_M - e.p_ned[2], -e.v_ned[2])
 
     def autopilot_version(self):
+        # PX4's Mavlink::send_autopilot_capabilities() minus what this FC does not implement
+        # (FTP, SET_POSITION_TARGET_*, flight termination): clients must not be told to use them.
         caps = (mav.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT | mav.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
                 | mav.MAV_PROTOCOL_CAPABILITY_MISSION_INT | mav.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+                | mav.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
                 | mav.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
-                | mav.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
-                | mav.MAV_PROTOCOL_CAPABILITY_SET_ACTUATOR_TARGET
+                | CAPABILITY_SET_ACTUATOR_TARGET
                 | mav.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | mav.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE
                 | mav.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY)
         # flight_sw_version as PX4 encodes it: major<<24 | minor<<16 | patch<<8 | type (255 release)
