@@ -63,6 +63,8 @@ def build_parser() -> argparse.ArgumentParser:
     sub = ap.add_subparsers(dest="command", required=True)
     _add_fly(sub)
     _add_tools(sub)
+    sub.add_parser("sweep", help="Monte Carlo robustness campaign (in-process runs; local pool or Ray); "
+                   "companion sweep --help for its options")
     p = sub.add_parser("bench", help="speed figures: controller, plant, lockstep, recording, link floor")
     p.add_argument("--json", dest="json_path", default=None, metavar="PATH")
     p.add_argument("--duration", type=float, default=10.0, help="s of flight per lockstep measurement")
@@ -158,6 +160,12 @@ def _recover(args) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv[:1] == ["sweep"]:
+        # harness runs both sides in one process, so it imports sitl: start it by its command
+        # line (companion never imports sitl) and pass every argument through
+        import subprocess
+        return subprocess.call([sys.executable, "-m", "harness.sweep", *argv[1:]])
     args = build_parser().parse_args(argv)
     if args.command == "fly":
         import signal

@@ -2,7 +2,8 @@
 
 What the link itself answers (as PX4's mavlink module does): SET_MESSAGE_INTERVAL,
 GET_MESSAGE_INTERVAL, REQUEST_MESSAGE, REQUEST_AUTOPILOT_CAPABILITIES, REQUEST_PROTOCOL_VERSION,
-the PARAM protocol, the (empty) mission protocol, TIMESYNC and PING. Every other command goes
+the PARAM protocol (INT32 values bytewise-encoded, as PX4 does), the (empty) mission protocol,
+MAVLink FTP (no files: NAKs), TIMESYNC and PING. Every other command goes
 to ``fc.handle_command``. Every COMMAND_LONG/COMMAND_INT for us gets one COMMAND_ACK to its
 sender. Messages aimed at another system are ignored and counted; invalid setpoints are
 rejected by the FC and counted here.
@@ -21,6 +22,13 @@ __all__ = ["Handler", "SETPOINT_IDS"]
 SETPOINT_IDS = (mav.MAVLINK_MSG_ID_SET_ACTUATOR_CONTROL_TARGET, mav.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET)
 
 _STATUSTEXT_LEN = 50
+
+# MAVLink FTP (https://mavlink.io/en/services/ftp.html): opcodes and NAK error codes used here.
+_FTP_TERMINATE_SESSION, _FTP_RESET_SESSIONS = 1, 2
+_FTP_SESSION_OPS = frozenset((5, 7, 15))                          # ReadFile, WriteFile, BurstReadFile
+_FTP_PATH_OPS = frozenset((3, 4, 6, 8, 9, 10, 11, 12, 13, 14, 16))  # List, Open*, Create*, Remove*, …
+_FTP_ACK, _FTP_NAK = 128, 129
+_FTP_ERR_INVALID_SESSION, _FTP_ERR_UNKNOWN_COMMAND, _FTP_ERR_FILE_NOT_FOUND = 4, 7, 10
 
 
 def _param_id(name: str) -> str:
@@ -230,6 +238,32 @@ class Handler:
         if msg.tc1 == 0:
             ep.send(mav.MAVLink_timesync_message(t_us * 1000, msg.ts1))
 
+    def _ftp(self, ep, msg, t_us):
+        """MAVLink FTP with no file system: sessions ACK, every path NAKs FileNotFound.
+
+        PX4 runs a real FTP server; this FC has no files to offer, and says so at once so that
+        clients which try FTP first (MAVProxy's parameter download, QGC's metadata) fall back to
+        the message protocols instead of waiting for their timeouts. MAV_PROTOCOL_CAPABILITY_FTP
+        is not advertised.
+        """
+        if not self._for_us(msg):
+            return
+        req = bytes(msg.payload)
+        seq = req[0] | (req[1] << 8)
+        session, opcode = req[2], req[3]
+        if opcode in (_FTP_TERMINATE_SESSION, _FTP_RESET_SESSIONS):
+            reply_op, data = _FTP_ACK, b""
+        elif opcode in _FTP_SESSION_OPS:
+            reply_op, data = _FTP_NAK, bytes((_FTP_ERR_INVALID_SESSION,))
+        elif opcode in _FTP_PATH_OPS:
+            reply_op, data = _FTP_NAK, bytes((_FTP_ERR_FILE_NOT_FOUND,))
+        else:
+            reply_op, data = _FTP_NAK, bytes((_FTP_ERR_UNKNOWN_COMMAND,))
+        nseq = (seq + 1) & 0xFFFF
+        out = bytes((nseq & 0xFF, nseq >> 8, session, reply_op, len(data), opcode, 0, 0, 0, 0, 0, 0)) + data
+        ep.send(mav.MAVLink_file_transfer_protocol_message(
+            0, msg.get_srcSystem(), msg.get_srcComponent(), list(out.ljust(251, b"\x00"))))
+
     def _ping(self, ep, msg, t_us):
         if msg.target_system == 0 and msg.target_component == 0:
             ep.send(mav.MAVLink_ping_message(t_us, msg.seq, msg.get_srcSystem(), msg.get_srcComponent()))
@@ -248,4 +282,5 @@ class Handler:
         mav.MAVLINK_MSG_ID_MISSION_COUNT: _mission_clear_or_count,
         mav.MAVLINK_MSG_ID_TIMESYNC: _timesync,
         mav.MAVLINK_MSG_ID_PING: _ping,
+        mav.MAVLINK_MSG_ID_FILE_TRANSFER_PROTOCOL: _ftp,
     }

@@ -1,0 +1,182 @@
+"""Monte Carlo robustness campaign (``companion sweep`` / ``python -m harness.sweep``).
+
+Each run draws, from its own ``SeedSequence`` child, the plant's parameters within ±20 % of
+nominal (mass, inertia, k, b, drag), the disturbance phase and the sensor-noise / turbulence
+seed; every controller flies the same draws. Runs execute in-process (``harness.engine``: the
+real SITL loop and the real companion loop, no sockets), on a local process pool or as Ray
+tasks. Each run entry holds only what the seed determines (the draw, the controller, its
+metrics), so two engines give byte-identical ``runs``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import os
+import sys
+import time
+
+import numpy as np
+
+__all__ = ["draw", "run_one", "make_specs", "summarize", "main"]
+
+UNCERTAIN = ("mass", "inertia", "k_thrust", "b_torque", "drag")
+FLY_AWAY_M = 5.0           # m of position error that counts as a fly-away
+
+
+def draw(seed: int, index: int, spread: float = 0.2) -> dict:
+    """The plant draw of run ``index`` of a campaign seeded with ``seed`` (plain floats/ints)."""
+    child = np.random.SeedSequence(seed).spawn(index + 1)[index]
+    rng = np.random.default_rng(child)
+    d = {k: float(rng.uniform(1.0 - spread, 1.0 + spread)) for k in UNCERTAIN}
+    d["disturbance_phase_s"] = float(rng.uniform(0.0, 2.0 * math.pi))
+    d["noise_seed"] = int(rng.integers(0, 2**31 - 1))
+    return d
+
+
+def _scenario_with(scenario_name: str, d: dict):
+    from mavlink_defs.scenario import load_scenario
+    sc = load_scenario(scenario_name)
+    sitl = json.loads(json.dumps(sc.sitl))           # deep copy of the raw [sitl] table
+    sitl["uncertainty"] = {k: d[k] for k in UNCERTAIN}
+    sitl.setdefault("disturbance", {})["phase_s"] = d["disturbance_phase_s"]
+    return dataclasses.replace(sc, sitl=sitl)
+
+
+def run_one(spec: dict) -> dict:
+    """One (draw, controller) flight in-process; returns the seed-determined result entry."""
+    from harness.engine import fly_in_process
+    sc = _scenario_with(spec["scenario"], spec["draw"])
+    entry = {"run": spec["run"], "controller": spec["controller"], "mode": spec["mode"], "draw": spec["draw"]}
+    try:
+        r = fly_in_process(sc, spec["controller"], spec["mode"], seed=spec["draw"]["noise_seed"],
+                           duration=spec.get("duration"))
+    except Exception as e:          # a crash in flight (e.g. landing never finished) is a result
+        entry.update(completed=False, crashed=True, fly_away=False, reason=f"{type(e).__name__}: {e}",
+                     metrics=None, spiral_rmse=None)
+        return entry
+    m = r.metrics
+    e_max = max(m[a]["max"] for a in ("x", "y", "z"))
+    rmse = math.sqrt(sum(m[a]["rmse"] ** 2 for a in ("x", "y", "z")))
+    entry.update(completed=bool(r.completed), crashed=not r.completed, fly_away=bool(e_max > FLY_AWAY_M),
+                 reason="", metrics=m, spiral_rmse=rmse)
+    return entry
+
+
+def make_specs(scenario: str, runs: int, seed: int, controllers, mode: str, duration) -> list[dict]:
+    return [{"scenario": scenario, "run": i, "controller": c, "mode": mode, "draw": draw(seed, i),
+             "duration": duration} for i in range(runs) for c in controllers]
+
+
+def summarize(entries: list[dict]) -> dict:
+    out = {}
+    for c in sorted({e["controller"] for e in entries}):
+        es = [e for e in entries if e["controller"] == c]
+        ok = np.array([e["spiral_rmse"] for e in es if e["spiral_rmse"] is not None], dtype=float)
+        out[c] = {"runs": len(es), "crashed": sum(e["crashed"] for e in es),
+                  "fly_away": sum(e["fly_away"] for e in es),
+                  "spiral_rmse_m": {"median": float(np.median(ok)) if ok.size else None,
+                                    "p95": float(np.percentile(ok, 95)) if ok.size else None,
+                                    "worst": float(ok.max()) if ok.size else None}}
+    return out
+
+
+def _progress(total: int):
+    try:
+        from tqdm import tqdm
+        return tqdm(total=total, unit="run", file=sys.stderr, dynamic_ncols=True)
+    except ImportError:        # tqdm is a dependency; keep working without it all the same
+        class _P:
+            def update(self, n=1): pass
+            def close(self): pass
+        return _P()
+
+
+def run_local(specs: list[dict], workers: int | None = None) -> list[dict]:
+    """Every spec on a local process pool (all cores by default), results in spec order."""
+    import multiprocessing as mp
+    bar = _progress(len(specs))
+    out = []
+    ctx = mp.get_context("spawn")     # clean interpreters: no inherited sockets or threads
+    with ctx.Pool(processes=workers or os.cpu_count() or 1) as pool:
+        for e in pool.imap(run_one, specs):
+            out.append(e)
+            bar.update(1)
+    bar.close()
+    return out
+
+
+def run_ray(specs: list[dict], address: str | None = None) -> list[dict]:
+    """Every spec as a Ray task on the cluster at ``address`` (a local instance when None)."""
+    import ray
+    started = False
+    if not ray.is_initialized():
+        ray.init(address=address, include_dashboard=False, log_to_driver=False)
+        started = True
+    try:
+        task = ray.remote(run_one)
+        refs = [task.remote(s) for s in specs]
+        bar = _progress(len(refs))
+        pending = list(refs)
+        while pending:
+            done, pending = ray.wait(pending, num_returns=1)
+            bar.update(len(done))
+        bar.close()
+        return ray.get(refs)
+    finally:
+        if started:
+            ray.shutdown()
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="companion sweep", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--scenario", default="delivery")
+    ap.add_argument("--runs", type=int, default=20)
+    ap.add_argument("--engine", choices=("local", "ray"), default="local")
+    ap.add_argument("--address", default=None, help="Ray cluster address (default: start a local Ray)")
+    ap.add_argument("--controllers", default="hgdo-nn-afsmc,rfbl,nftsmc")
+    ap.add_argument("--mode", choices=("actuator", "attitude"), default="actuator")
+    ap.add_argument("--seed", type=int, default=1, help="campaign seed (every draw derives from it)")
+    ap.add_argument("--duration", type=float, default=None, help="spiral length override [s]")
+    ap.add_argument("--workers", type=int, default=None, help="local engine: processes (default: all cores)")
+    ap.add_argument("--json", dest="json_path", default=None)
+    a = ap.parse_args(argv)
+    if a.runs < 1:
+        print("companion sweep: --runs must be at least 1", file=sys.stderr)
+        return 2
+    controllers = [c.strip() for c in a.controllers.split(",") if c.strip()]
+    from companion.control.registry import controller_names
+    bad = [c for c in controllers if c not in controller_names()]
+    if bad:
+        print(f"companion sweep: unknown controller {bad[0]!r}; valid: {', '.join(controller_names())}",
+              file=sys.stderr)
+        return 2
+    specs = make_specs(a.scenario, a.runs, a.seed, controllers, a.mode, a.duration)
+    t0 = time.monotonic()
+    runs = run_local(specs, a.workers) if a.engine == "local" else run_ray(specs, a.address)
+    wall = time.monotonic() - t0
+    runs.sort(key=lambda e: (e["run"], e["controller"]))
+    summary = summarize(runs)
+    print(f"{a.runs} draws x {len(controllers)} controllers, {a.scenario} / {a.mode}, engine {a.engine}: "
+          f"{wall:.1f} s ({len(specs) / wall:.2f} flights/s)")
+    print(f"{'controller':<24} {'median':>8} {'p95':>8} {'worst':>8}  crashed  fly-away   (spiral 3-D RMSE, m)")
+    for c, s in summary.items():
+        r = s["spiral_rmse_m"]
+        f = (lambda x: f"{x:8.4f}" if x is not None else f"{'-':>8}")
+        print(f"{c:<24} {f(r['median'])} {f(r['p95'])} {f(r['worst'])}  {s['crashed']:7d}  {s['fly_away']:8d}")
+    if a.json_path:
+        out = {"runs": runs, "summary": summary,
+               "timing": {"engine": a.engine, "wall_s": wall, "flights": len(specs),
+                          "flights_per_s": len(specs) / wall}}
+        tmp = f"{a.json_path}.tmp{os.getpid()}"
+        with open(tmp, "w") as fh:
+            json.dump(out, fh, indent=1, sort_keys=True)
+        os.replace(tmp, a.json_path)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
