@@ -63,6 +63,8 @@ def build_parser() -> argparse.ArgumentParser:
     sub = ap.add_subparsers(dest="command", required=True)
     _add_fly(sub)
     _add_tools(sub)
+    sub.add_parser("compare", help="every controller on one scenario beside the paper's Table 3; "
+                   "companion compare --help for its options")
     sub.add_parser("sweep", help="Monte Carlo robustness campaign (in-process runs; local pool or Ray); "
                    "companion sweep --help for its options")
     p = sub.add_parser("bench", help="speed figures: controller, plant, lockstep, recording, link floor")
@@ -161,6 +163,9 @@ def _recover(args) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
+    if argv[:1] == ["compare"]:
+        from companion.compare import main as compare_main
+        return compare_main(argv[1:])
     if argv[:1] == ["sweep"]:
         # harness runs both sides in one process, so it imports sitl: start it by its command
         # line (companion never imports sitl) and pass every argument through

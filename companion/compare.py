@@ -1,0 +1,308 @@
+"""``companion compare``: every controller on one scenario, seed and link, beside the paper.
+
+Flies HGDO-NN-AFSMC, its literal eq. 34 variant, its spread-centre variant, RFBL and NFTSMC
+over MAVLink (the bundled SITL in lockstep), prints the paper's Table 3 layout with the
+paper's printed values beside ours, then RMSE, max, settling time, control effort and % time
+saturated; runs the HGDO ε sweep of the paper's Fig. 2 (ε = 0.01, 0.05, 0.1, 0.5) with the
+estimation RMSE against the SITL's truth; ``--out`` writes a Markdown report with figures.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import sys
+import tempfile
+import tomllib
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["main", "CONTROLLERS", "EPS_SWEEP", "PAPER_TABLE3_PRINTED"]
+
+CONTROLLERS = ("hgdo-nn-afsmc", "hgdo-nn-afsmc-literal", "hgdo-nn-afsmc-spread", "rfbl", "nftsmc")
+EPS_SWEEP = (0.01, 0.05, 0.1, 0.5)
+AXES = ("x", "y", "z", "roll", "pitch", "yaw")
+
+# Table 3 exactly as printed: (group, row label, RFBL, NFTSMC, HGDO-NN-AFSMC). DESIGN §6: the
+# "Rotational"/"Attitude" group labels are swapped and "μ" is the yaw η.
+PAPER_TABLE3_PRINTED = (
+    ("Rotational", "ρd − ρ (rad)", "roll", 0.0013, 0.0012, 0.0005),
+    ("Rotational", "χd − χ (rad)", "pitch", 0.0035, 0.0033, 0.0015),
+    ("Rotational", "μd − μ (rad)", "yaw", 0.0575, 0.0516, 0.0298),
+    ("Attitude", "xd − x (m)", "x", 0.0780, 0.0741, 0.0222),
+    ("Attitude", "yd − y (m)", "y", 0.0034, 0.0033, 0.0016),
+    ("Attitude", "zd − z (m)", "z", 0.2110, 0.1513, 0.0210),
+)
+PAPER_TABLE4_MS = {"hgdo-nn-afsmc": 1.85, "rfbl": 1.10, "nftsmc": 2.45}
+
+
+def _fly(scenario, controller, mode, duration, seed, log, gains=None):
+    from companion.flight import FlightOptions, fly
+    return fly(FlightOptions(scenario=scenario, controller=controller, mode=mode, duration=duration,
+                             seed=seed, log_path=log, progress=False, gains=gains))
+
+
+def _internals(log):
+    from mavlink_defs.recording.reader import iter_json
+    t, d1, d2, sat = [], [], [], []
+    for t_ns, _, d in iter_json(log, "/companion/internals"):
+        t.append(t_ns * 1e-9)
+        d1.append(d.get("d_hat1", [0, 0, 0]))
+        d2.append(d.get("d_hat2", [0, 0, 0]))
+        ur, us = np.asarray(d.get("u_raw", [0] * 4)), np.asarray(d.get("u_sat", [0] * 4))
+        sat.append(bool(np.any(np.abs(ur - us) > 1e-9)))
+    return np.array(t), np.array(d1), np.array(d2), np.array(sat)
+
+
+def _truth(log):
+    """(t, d1 true [m/s², ENU], d2 true [rad/s², FLU]) from the SITL's truth and its metadata."""
+    from mavlink_defs.frames import enu_from_ned, flu_from_frd
+    from mavlink_defs.recording.reader import iter_json, read_metadata
+    meta = read_metadata(log)
+    veh = json.loads(meta.get("vehicle", {}).get("json", "{}") or "{}")
+    sitl = json.loads(meta.get("sitl", {}).get("json", "{}") or "{}")
+    J = np.asarray(veh.get("inertia", [1, 1, 1]), float) * float(sitl.get("uncertainty", {}).get("inertia", 1.0))
+    t, d1, d2 = [], [], []
+    for t_ns, _, d in iter_json(log, "/sitl/truth"):
+        t.append(t_ns * 1e-9)
+        d1.append(enu_from_ned(d["force_dist_ned"]) / float(d["mass"]))
+        d2.append(flu_from_frd(d["torque_dist_frd"]) / J)
+    return np.array(t), np.array(d1), np.array(d2)
+
+
+def hgdo_rmse(log, t_from: float) -> dict:
+    """RMSE of the HGDO estimates d̂1, d̂2 against the true δa/m and J⁻¹δb, from t_from on."""
+    te, d1h, d2h, _ = _internals(log)
+    tt, d1, d2 = _truth(log)
+    if not len(tt) or not len(te):
+        return {"d1": None, "d2": None}
+    idx = np.clip(np.searchsorted(te, tt) - 1, 0, len(te) - 1)   # latest estimate at each truth time
+    sel = tt >= t_from
+    return {"d1": float(np.sqrt(np.mean((d1h[idx][sel] - d1[sel]) ** 2))),
+            "d2": float(np.sqrt(np.mean((d2h[idx][sel] - d2[sel]) ** 2)))}
+
+
+def _eps_gains(base_gains: str, eps: float, d: str) -> str:
+    from companion.config import gains_path
+    data = tomllib.loads(gains_path(base_gains).read_text())
+    lines = []
+    for table, kv in data.items():
+        lines.append(f"[{table}]")
+        for k, v in kv.items():
+            if table == "hgdo-nn-afsmc" and k in ("eps1", "eps2"):
+                v = eps
+            lines.append(f"{k} = {json.dumps(v)}")
+    p = os.path.join(d, f"gains-eps-{eps:g}.toml")
+    Path(p).write_text("\n".join(lines) + "\n")
+    return p
+
+
+def run_compare(scenario: str, mode: str | None, duration: float | None, seed: int | None,
+                logs_dir: str, eps_sweep: bool = True) -> dict:
+    from companion.config import load_companion_config
+    from mavlink_defs.scenario import load_scenario
+    sc = load_scenario(scenario)
+    cc = load_companion_config(sc)
+    res = {"scenario": sc.name, "mode": mode or cc.mode, "controllers": {}, "eps_sweep": []}
+    for c in CONTROLLERS:
+        log = os.path.join(logs_dir, f"{sc.name}-{c}.mcap")
+        r = _fly(scenario, c, mode, duration, seed, log)
+        _, _, _, sat = _internals(log)
+        det = r.extra["details"]
+        res["controllers"][c] = {
+            "completed": r.completed, "log": log, "metrics": r.metrics, "steady": r.steady,
+            "settling_time_s": det["settling_time_s"], "effort": det["effort"],
+            "total_variation": det["total_variation"], "pct_saturated": float(100 * sat.mean()) if sat.size else None,
+            "controller_step_us": r.extra.get("controller_step_us"), "t_start": r.samples[0].state.t,
+            "hgdo_rmse": hgdo_rmse(log, r.samples[0].state.t + 1.0) if c.startswith("hgdo") else None}
+        print(f"  flew {c:<24} {'completed' if r.completed else 'NOT completed'}", file=sys.stderr)
+    if eps_sweep:
+        for eps in EPS_SWEEP:
+            log = os.path.join(logs_dir, f"{sc.name}-eps-{eps:g}.mcap")
+            g = _eps_gains(cc.gains, eps, logs_dir)
+            r = _fly(scenario, "hgdo-nn-afsmc", mode, duration, seed, log, gains=g)
+            e = hgdo_rmse(log, r.samples[0].state.t + 1.0)
+            res["eps_sweep"].append({"eps": eps, "completed": r.completed, "log": log,
+                                     "d1_rmse": e["d1"], "d2_rmse": e["d2"],
+                                     "position_mae": {a: r.metrics[a]["mae"] for a in ("x", "y", "z")}})
+            print(f"  flew eps = {eps:g}", file=sys.stderr)
+    return res
+
+
+def format_tables(res: dict) -> str:
+    C = res["controllers"]
+    out = [f"Table 3 layout — mean absolute tracking error, {res['scenario']} scenario, {res['mode']} mode "
+           f"(paper's values as printed; its group labels are swapped and μ is the yaw η, DESIGN §6)", ""]
+    hdr = (f"{'':<12}{'row (as printed)':<16}{'RFBL':>9}{'ours':>9}{'NFTSMC':>9}{'ours':>9}"
+           f"{'HGDO-NN':>9}{'ours':>9}{'literal':>9}{'spread':>9}")
+    out += [hdr, f"{'':<12}{'':<16}{'paper':>9}{'':>9}{'paper':>9}{'':>9}{'paper':>9}{'':>9}{'ours':>9}{'ours':>9}"]
+    for group, label, ax, rf, nf, hg in PAPER_TABLE3_PRINTED:
+        m = {c: C[c]["metrics"][ax]["mae"] for c in CONTROLLERS}
+        out.append(f"{group:<12}{label:<16}{rf:9.4f}{m['rfbl']:9.4f}{nf:9.4f}{m['nftsmc']:9.4f}"
+                   f"{hg:9.4f}{m['hgdo-nn-afsmc']:9.4f}{m['hgdo-nn-afsmc-literal']:9.4f}{m['hgdo-nn-afsmc-spread']:9.4f}")
+    out += ["", "Ours in full (RMSE / max over the run; settling time to 2 cm / 0.01 rad):", ""]
+    out.append(f"{'controller':<24}" + "".join(f"{a + ' rmse':>11}" for a in AXES))
+    for c in CONTROLLERS:
+        out.append(f"{c:<24}" + "".join(f"{C[c]['metrics'][a]['rmse']:11.4f}" for a in AXES))
+    out.append(f"{'controller':<24}" + "".join(f"{a + ' max':>11}" for a in AXES))
+    for c in CONTROLLERS:
+        out.append(f"{c:<24}" + "".join(f"{C[c]['metrics'][a]['max']:11.4f}" for a in AXES))
+    out.append(f"{'controller':<24}" + "".join(f"{a + ' ts s':>11}" for a in AXES))
+    for c in CONTROLLERS:
+        st = C[c]["settling_time_s"]
+        out.append(f"{c:<24}" + "".join(f"{(st[a] if st[a] is not None else math.nan):11.2f}" for a in AXES))
+    out += ["", f"{'controller':<24}{'effort ∫‖u‖²dt':>16}{'total var.':>12}{'% saturated':>13}{'loop µs':>9}"
+            f"{'paper ms':>9}{'completed':>11}"]
+    for c in CONTROLLERS:
+        r = C[c]
+        fam = "hgdo-nn-afsmc" if c.startswith("hgdo") else c
+        st = (r["controller_step_us"] or {}).get("median", math.nan)
+        out.append(f"{c:<24}{r['effort']:16.4g}{r['total_variation']:12.4g}{r['pct_saturated']:13.1f}"
+                   f"{st:9.1f}{PAPER_TABLE4_MS[fam]:9.2f}{str(r['completed']):>11}")
+    if res["eps_sweep"]:
+        out += ["", "HGDO ε sweep (paper Fig. 2): estimation RMSE against the SITL's truth, after the first second",
+                f"{'ε [s]':>8}{'d1 RMSE m/s²':>15}{'d2 RMSE rad/s²':>17}{'x mae':>9}{'y mae':>9}{'z mae':>9}"]
+        for e in res["eps_sweep"]:
+            pm = e["position_mae"]
+            out.append(f"{e['eps']:8g}{e['d1_rmse']:15.4f}{e['d2_rmse']:17.4f}{pm['x']:9.4f}{pm['y']:9.4f}{pm['z']:9.4f}")
+    return "\n".join(out)
+
+
+def _figures(res: dict, out: Path) -> list[str]:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from companion.report import load_samples
+    figs = []
+    main3 = ("hgdo-nn-afsmc", "rfbl", "nftsmc")
+    S = {c: load_samples(res["controllers"][c]["log"]) for c in main3}
+    for name, key, labels in (("fig4_position_compare.png", "p", ("x [m]", "y [m]", "z [m]")),
+                              ("fig5_attitude_compare.png", "euler", ("ρ [rad]", "χ [rad]", "η [rad]"))):
+        fig, axs = plt.subplots(3, 1, figsize=(10, 7), sharex=True)
+        ref = "p_d" if key == "p" else "euler_d"
+        for i in range(3):
+            axs[i].plot(S["hgdo-nn-afsmc"]["t"], S["hgdo-nn-afsmc"][ref][:, i], "k--", lw=1, label="reference")
+            for c in main3:
+                axs[i].plot(S[c]["t"], S[c][key][:, i], lw=1, label=c)
+            axs[i].set_ylabel(labels[i])
+        axs[0].legend(fontsize=8)
+        axs[-1].set_xlabel("t [s]")
+        fig.tight_layout()
+        fig.savefig(out / name, dpi=110)
+        plt.close(fig)
+        figs.append(name)
+    fig = plt.figure(figsize=(7, 6))
+    ax = fig.add_subplot(projection="3d")
+    ax.plot(*S["hgdo-nn-afsmc"]["p_d"].T, "k--", lw=1, label="reference")
+    for c in main3:
+        ax.plot(*S[c]["p"].T, lw=1, label=c)
+    ax.legend(fontsize=8)
+    fig.savefig(out / "fig6_path_compare.png", dpi=110)
+    plt.close(fig)
+    figs.append("fig6_path_compare.png")
+    if res["eps_sweep"]:
+        fig, axs = plt.subplots(3, 1, figsize=(10, 7), sharex=True)
+        tt, d1, _ = _truth(res["eps_sweep"][0]["log"])
+        for i in range(3):
+            axs[i].plot(tt, d1[:, i], "k", lw=1.5, label="true δa/m")
+        for e in res["eps_sweep"]:
+            te, d1h, _, _ = _internals(e["log"])
+            for i in range(3):
+                axs[i].plot(te, d1h[:, i], lw=0.8, label=f"d̂1, ε = {e['eps']:g}")
+        for i, a in enumerate("xyz"):
+            axs[i].set_ylabel(f"d1 {a} [m/s²]")
+        axs[0].legend(fontsize=7, ncol=3)
+        axs[-1].set_xlabel("FC time [s]")
+        fig.tight_layout()
+        fig.savefig(out / "fig2_hgdo_eps_sweep.png", dpi=110)
+        plt.close(fig)
+        figs.append("fig2_hgdo_eps_sweep.png")
+    return figs
+
+
+def _assumptions(scenario: str) -> list[str]:
+    from companion.config import gains_path, load_companion_config
+    from mavlink_defs.scenario import load_scenario
+    sc = load_scenario(scenario)
+    cc = load_companion_config(sc)
+    g = tomllib.loads(gains_path(cc.gains).read_text())["hgdo-nn-afsmc"]
+    return [f"- run length: {sc.run.duration_s:g} s; steady window {list(sc.run.steady_window_s)} s",
+            f"- v1 = {g.get('v1')}, v2 = {g.get('v2')}, λ = {g.get('lam')} (not given by the paper)",
+            f"- ε1 = {g.get('eps1')} s, ε2 = {g.get('eps2')} s; k1 = {g.get('k1')} (horizontal k1_xy = {g.get('k1_xy', g.get('k1'))}), "
+            f"k2 = {g.get('k2')}, g1 = {g.get('g1')}, g2 = {g.get('g2')}, μ1 = {g.get('mu1')}, μ2 = {g.get('mu2')}",
+            f"- RBF: {g.get('n_neurons')} neurons, centre {g.get('centre')}, width {g.get('width')}",
+            f"- fractional operator: Oustaloup order {g.get('frac_order', 4)} on [{g.get('frac_wb')}, {g.get('frac_wh')}] rad/s, Tustin",
+            f"- command filter: ωn = {g.get('filter_wn')} rad/s, ζ = {g.get('filter_zeta')}",
+            f"- I_r = {sc.vehicle.rotor_inertia:g} kg·m² (the paper gives none)",
+            "- units of δ: δa in N (d1 = δa/m); δb in N·m (paper) or rad/s² × true J (delivery), DESIGN §4/§6",
+            f"- plant uncertainty: {sc.sitl.get('uncertainty')}"]
+
+
+DIFFERENCES = """\
+- The paper's Table 3 has x and y errors that differ by a factor of 20 on a symmetric spiral
+  (x = 0.0222 m, y = 0.0016 m); our x and y errors are of the same order, as the symmetry says
+  they must be. Its group labels are swapped (DESIGN §6); the values are compared by symbol.
+- Eq. 34 cancels the lumped uncertainty H̄, which the paper calls unknown; our main controller
+  is the implementable form (DESIGN §6), the literal variant is shown beside it.
+- The horizontal position gain is k1 = 25, not 250: with 250 the position loop outruns the
+  torque-limited attitude loop and the cascade limit-cycles (afsmc.py Notes).
+- v1, v2, λ, the fractional band and the command filter are ours (not in the paper).
+- The baselines are tuned by us on these scenarios (the paper does not give their gains).
+- Controller step times are Python on this 2-core machine against MATLAB on an i7-8700.
+- Our errors include the initial transient from the paper's initial condition; the paper does
+  not say whether its means do."""
+
+
+def main(argv: list[str] | None = None) -> int:
+    import argparse
+    ap = argparse.ArgumentParser(prog="companion compare", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--scenario", default="paper")
+    ap.add_argument("--mode", choices=("actuator", "attitude"), default=None)
+    ap.add_argument("--duration", type=float, default=None, help="flight length override [s]")
+    ap.add_argument("--seed", type=int, default=None)
+    ap.add_argument("--no-eps-sweep", action="store_true", help="skip the HGDO ε sweep")
+    ap.add_argument("--json", dest="json_path", default=None, metavar="PATH")
+    ap.add_argument("--out", default=None, metavar="DIR", help="write report.md, figures and the recordings here")
+    a = ap.parse_args(argv)
+    tmp = None
+    if a.out:
+        out = Path(a.out)
+        (out / "logs").mkdir(parents=True, exist_ok=True)
+        logs = str(out / "logs")
+    else:
+        tmp = tempfile.TemporaryDirectory(prefix="compare-")
+        logs = tmp.name
+    try:
+        res = run_compare(a.scenario, a.mode, a.duration, a.seed, logs, not a.no_eps_sweep)
+        text = format_tables(res)
+        print(text)
+        if a.out:
+            figs = _figures(res, out)
+            md = [f"# {res['scenario']} scenario, {res['mode']} mode: ours beside the paper", "",
+                  f"Produced by `companion compare --scenario {a.scenario}"
+                  + (f" --mode {a.mode}" if a.mode else "") + (f" --duration {a.duration:g}" if a.duration else "")
+                  + f" --out {a.out}`. Recordings in `logs/`.", "", "```text", text, "```", "",
+                  "## Declared assumptions", "", *_assumptions(a.scenario), "",
+                  "## Where our numbers differ from the paper's, and why", "", DIFFERENCES, "", "## Figures", ""]
+            md += [f"![{f}]({f})" for f in figs]
+            (out / "report.md").write_text("\n".join(md) + "\n")
+            print(f"report: {out / 'report.md'}")
+        if a.json_path:
+            out_json = dict(res)
+            out_json["paper_table3"] = [{"group": g, "row": r, "axis": ax, "rfbl": rf, "nftsmc": nf,
+                                         "hgdo-nn-afsmc": hg} for g, r, ax, rf, nf, hg in PAPER_TABLE3_PRINTED]
+            tmpf = f"{a.json_path}.tmp{os.getpid()}"
+            with open(tmpf, "w") as f:
+                json.dump(out_json, f, indent=2)
+            os.replace(tmpf, a.json_path)
+    finally:
+        if tmp is not None:
+            tmp.cleanup()
+    return 0 if all(c["completed"] for c in res["controllers"].values()) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
