@@ -36,6 +36,14 @@ def _add_fly(sub) -> None:
     p.add_argument("--gains", default=None, metavar="NAME|PATH",
                    help="gains file (default: the scenario's, in companion/data/gains/)")
     p.add_argument("--quiet", action="store_true", help="no progress line")
+    p.add_argument("--impair", default=None, metavar="SPEC",
+                   help='impair the link to the bundled SITL through a seeded proxy, e.g. '
+                        '"loss=0.1,latency_ms=20,jitter_ms=10,seed=1" (keys: loss, latency_ms, jitter_ms, '
+                        'reorder, dup, seed); implies --realtime')
+    p.add_argument("--signing", action="store_true",
+                   help="MAVLink 2 signing on both sides, key from $MAVLINK_SIGNING_KEY (or --signing-key-file)")
+    p.add_argument("--signing-key-file", default=None, metavar="PATH",
+                   help="file holding the signing key (64 hex digits or a passphrase); implies --signing")
 
 
 def _add_tools(sub) -> None:
@@ -88,7 +96,18 @@ def _fly(args) -> int:
     from mavlink_defs.config import ConfigError
 
     log_path = None if args.log_path is None else ("" if args.log_path.lower() == "none" else args.log_path)
-    opts = FlightOptions(scenario=args.scenario, controller=args.controller, mode=args.mode,
+    key = None
+    if args.signing or args.signing_key_file:
+        from mavlink_defs.signing import KEY_ENV, load_key
+        try:
+            key = load_key(args.signing_key_file)
+        except ConfigError as e:
+            print(f"companion: {e}", file=sys.stderr)
+            return 1
+        if key is None:
+            print(f"companion: --signing needs ${KEY_ENV} or --signing-key-file", file=sys.stderr)
+            return 1
+    opts = FlightOptions(impair=args.impair, signing_key=key,scenario=args.scenario, controller=args.controller, mode=args.mode,
                          duration=args.duration, connect=args.connect, lockstep=args.lockstep,
                          seed=args.seed, json_path=args.json_path, log_path=log_path,
                          progress=not args.quiet, gains=args.gains)
@@ -106,6 +125,15 @@ def _fly(args) -> int:
     print(f"errors over the {'spiral phase' if res.extra.get('phase_metrics') == 'spiral' else 'whole flight'} "
           f"(m, rad); 'win mae' over the steady window {res.extra['steady_window_s']} s")
     print(format_table(res.table))
+    imp = res.extra.get("impairment")
+    if imp:
+        print(f"link impaired ({imp['spec']}): {imp.get('a_to_b', 0)} datagrams SITL→companion, "
+              f"{imp.get('b_to_a', 0)} back; {imp.get('dropped', 0)} dropped, {imp.get('duplicated', 0)} duplicated "
+              f"— the errors above are the degraded accuracy")
+    if res.extra.get("rejected"):
+        print(f"rejected input: {res.extra['rejected']}")
+    if res.extra.get("reason"):
+        print(f"not completed: {res.extra['reason']}")
     if res.log:
         print(f"recording: {res.log}")
     if args.json_path:
@@ -139,7 +167,6 @@ def _replay(args) -> int:
 
 
 def _export(args) -> int:
-    from companion.replay import FC_DIRECTIONS, COMPANION_RX
     from mavlink_defs.recording.reader import topics
     from mavlink_defs.recording.tlog import export_tlog
     dirs = {t.rsplit("/", 1)[-1] for t in topics(args.file) if t.startswith("/mavlink/raw/")}
@@ -171,6 +198,10 @@ def main(argv: list[str] | None = None) -> int:
         # line (companion never imports sitl) and pass every argument through
         import subprocess
         return subprocess.call([sys.executable, "-m", "harness.sweep", *argv[1:]])
+    if argv[:1] == ["fuzz"]:
+        # the fuzzer starts both sides by their command lines: pass every argument through
+        import subprocess
+        return subprocess.call([sys.executable, "-m", "harness.fuzz", *argv[1:]])
     args = build_parser().parse_args(argv)
     if args.command == "fly":
         import signal

@@ -72,14 +72,20 @@ def _truth(log):
     return np.array(t), np.array(d1), np.array(d2)
 
 
-def hgdo_rmse(log, t_from: float) -> dict:
-    """RMSE of the HGDO estimates d̂1, d̂2 against the true δa/m and J⁻¹δb, from t_from on."""
+def _metric_span(r) -> tuple[float, float]:
+    """FC-time span the flight's metrics cover (the spiral for a mission), less its first second."""
+    ts = [s.state.t for s in r.samples if s.phase == "spiral"] or [s.state.t for s in r.samples]
+    return ts[0] + 1.0, ts[-1]
+
+
+def hgdo_rmse(log, span: tuple[float, float]) -> dict:
+    """RMSE of the HGDO estimates d̂1, d̂2 against the true δa/m and J⁻¹δb over ``span`` [s]."""
     te, d1h, d2h, _ = _internals(log)
     tt, d1, d2 = _truth(log)
     if not len(tt) or not len(te):
         return {"d1": None, "d2": None}
     idx = np.clip(np.searchsorted(te, tt) - 1, 0, len(te) - 1)   # latest estimate at each truth time
-    sel = tt >= t_from
+    sel = (tt >= span[0]) & (tt <= span[1])
     return {"d1": float(np.sqrt(np.mean((d1h[idx][sel] - d1[sel]) ** 2))),
             "d2": float(np.sqrt(np.mean((d2h[idx][sel] - d2[sel]) ** 2)))}
 
@@ -116,14 +122,14 @@ def run_compare(scenario: str, mode: str | None, duration: float | None, seed: i
             "settling_time_s": det["settling_time_s"], "effort": det["effort"],
             "total_variation": det["total_variation"], "pct_saturated": float(100 * sat.mean()) if sat.size else None,
             "controller_step_us": r.extra.get("controller_step_us"), "t_start": r.samples[0].state.t,
-            "hgdo_rmse": hgdo_rmse(log, r.samples[0].state.t + 1.0) if c.startswith("hgdo") else None}
+            "hgdo_rmse": hgdo_rmse(log, _metric_span(r)) if c.startswith("hgdo") else None}
         print(f"  flew {c:<24} {'completed' if r.completed else 'NOT completed'}", file=sys.stderr)
     if eps_sweep:
         for eps in EPS_SWEEP:
             log = os.path.join(logs_dir, f"{sc.name}-eps-{eps:g}.mcap")
             g = _eps_gains(cc.gains, eps, logs_dir)
             r = _fly(scenario, "hgdo-nn-afsmc", mode, duration, seed, log, gains=g)
-            e = hgdo_rmse(log, r.samples[0].state.t + 1.0)
+            e = hgdo_rmse(log, _metric_span(r))
             res["eps_sweep"].append({"eps": eps, "completed": r.completed, "log": log,
                                      "d1_rmse": e["d1"], "d2_rmse": e["d2"],
                                      "position_mae": {a: r.metrics[a]["mae"] for a in ("x", "y", "z")}})
@@ -162,11 +168,14 @@ def format_tables(res: dict) -> str:
         out.append(f"{c:<24}{r['effort']:16.4g}{r['total_variation']:12.4g}{r['pct_saturated']:13.1f}"
                    f"{st:9.1f}{PAPER_TABLE4_MS[fam]:9.2f}{str(r['completed']):>11}")
     if res["eps_sweep"]:
-        out += ["", "HGDO ε sweep (paper Fig. 2): estimation RMSE against the SITL's truth, after the first second",
+        out += ["", "HGDO ε sweep (paper Fig. 2): estimation RMSE of d̂ against the SITL's true δa/m and J⁻¹δb "
+                "(the HGDO estimates the lumped disturbance, model error included), over the metrics phase "
+                "less its first second",
                 f"{'ε [s]':>8}{'d1 RMSE m/s²':>15}{'d2 RMSE rad/s²':>17}{'x mae':>9}{'y mae':>9}{'z mae':>9}"]
         for e in res["eps_sweep"]:
             pm = e["position_mae"]
-            out.append(f"{e['eps']:8g}{e['d1_rmse']:15.4f}{e['d2_rmse']:17.4f}{pm['x']:9.4f}{pm['y']:9.4f}{pm['z']:9.4f}")
+            out.append(f"{e['eps']:8g}{e['d1_rmse']:15.4f}{e['d2_rmse']:17.4f}{pm['x']:9.4f}{pm['y']:9.4f}{pm['z']:9.4f}"
+                       + ("" if e["completed"] else "   not completed"))
     return "\n".join(out)
 
 

@@ -67,6 +67,7 @@ __all__ = ["FlightOptions", "FlightResult", "fly", "default_log_path"]
 PRESTREAM_S = 0.5          # s of FC time of setpoints before arming/OFFBOARD (PX4 wants > 2 Hz)
 LAND_TIMEOUT_S = 60.0      # s of FC time for landing + auto-disarm
 SITL_START_TIMEOUT_S = 15.0
+MAX_TRACKING_ERROR_M = 1.0   # m: above this (over the metrics phase) a flight did not fly its trajectory
 # Streams a companion that reads ODOMETRY does not need on its link; turned off as a MAVROS or
 # MAVSDK user trims an onboard link, so the link carries what the control loop uses.
 QUIET_STREAMS = (mav.MAVLINK_MSG_ID_ATTITUDE, mav.MAVLINK_MSG_ID_ATTITUDE_QUATERNION,
@@ -89,6 +90,8 @@ class FlightOptions:
     gains: str | None = None             # gains file (name or path); None: the scenario's
     spin_s: float | None = None          # link busy-poll before blocking; 0 when sharing a process
     pump: object = None                  # in-process: called instead of blocking (advances the SITL)
+    impair: str | None = None            # link impairment spec (mavlink_defs.impair) between the bundled SITL and us
+    signing_key: bytes | None = None     # MAVLink 2 signing on both sides (the bundled SITL gets it by environment)
 
 
 @dataclass
@@ -128,15 +131,21 @@ def _free_udp_port() -> int:
 class _Sitl:
     """The bundled SITL as a subprocess (started by its command line, never imported)."""
 
-    def __init__(self, scenario: Scenario, port: int, lockstep: bool, seed: int, record: str | None):
+    def __init__(self, scenario: Scenario, port: int, lockstep: bool, seed: int, record: str | None,
+                 signing_key: bytes | None = None):
         self.stderr = tempfile.TemporaryFile()
         cmd = [sys.executable, "-m", "sitl", "--scenario", str(scenario.path),
                "--link", f"udpout:127.0.0.1:{port}", "--gcs", "none",
                "--lockstep" if lockstep else "--realtime", "--seed", str(seed)]
         if record:
             cmd += ["--record", record]
+        env = None
+        if signing_key is not None:
+            from mavlink_defs.signing import KEY_ENV
+            env = dict(os.environ, **{KEY_ENV: signing_key.hex()})   # by environment, never on the command line
+            cmd += ["--mav-sign-cfg", "1"]
         self.proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                                     stderr=self.stderr)
+                                     stderr=self.stderr, env=env)
 
     def alive(self) -> bool:
         return self.proc.poll() is None
@@ -154,6 +163,32 @@ class _Sitl:
                 self.proc.kill()
                 self.proc.wait()
         return self.proc.returncode
+
+
+class _ImpairProxy:
+    """``mavlink_defs.impair`` as a subprocess: the SITL sends to it, it forwards to us (and back)."""
+
+    def __init__(self, spec: str, companion_port: int):
+        from mavlink_defs.impair import parse_spec
+        parse_spec(spec)                      # a bad spec is a one-line error before anything starts
+        self.port = _free_udp_port()
+        self.proc = subprocess.Popen([sys.executable, "-m", "mavlink_defs.impair", "--listen",
+                                      f"127.0.0.1:{self.port}", "--to", f"127.0.0.1:{companion_port}",
+                                      "--spec", spec], stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+                                     stderr=subprocess.PIPE)
+
+    def stop(self) -> dict:
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGTERM)
+        try:
+            out, _ = self.proc.communicate(timeout=10)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            out, _ = self.proc.communicate()
+        try:
+            return json.loads(out.decode().strip().splitlines()[-1])
+        except (ValueError, IndexError):
+            return {}
 
 
 class _Recording:
@@ -203,7 +238,7 @@ def fly(opts: FlightOptions) -> FlightResult:
     meta = {"recording": {"role": "companion"},
             "flight": {"scenario": scenario.name, "scenario_path": str(scenario.path),
                        "scenario_sha256": scenario.sha256, "controller": ctrl_name, "mode": mode,
-                       "seed": str(seed), "lockstep": str(opts.lockstep), "rate_hz": str(rate_hz),
+                       "seed": str(seed), "lockstep": str(opts.lockstep and opts.impair is None), "rate_hz": str(rate_hz),
                        "duration": "" if opts.duration is None else repr(opts.duration),
                        "gains": loop.gains_path},
             "companion": {"json": json.dumps(scenario.companion)},
@@ -211,9 +246,17 @@ def fly(opts: FlightOptions) -> FlightResult:
     recording = _Recording(own_log, meta)
 
     sitl = None
+    proxy = None
+    lockstep = opts.lockstep
+    if opts.impair is not None:
+        if opts.connect is not None:
+            raise CompanionError("--impair inserts a proxy in front of the bundled SITL; it cannot be used with --connect")
+        lockstep = False    # latency and loss are wall-clock effects: a lost answer would stall lockstep
     if opts.connect is None:
         port = _free_udp_port()
         url = f"udpin:127.0.0.1:{port}"
+        if opts.impair is not None:
+            proxy = _ImpairProxy(opts.impair, port)
     else:
         url = opts.connect
     client = None
@@ -224,9 +267,10 @@ def fly(opts: FlightOptions) -> FlightResult:
     t_fc = 0.0
     try:
         client = MavlinkClient(url, tap=recording.tap if recording.rec is not None else None, spin_s=opts.spin_s,
-                               pump=opts.pump)
+                               pump=opts.pump, signing_key=opts.signing_key)
         if opts.connect is None:
-            sitl = _Sitl(scenario, port, opts.lockstep, seed, sitl_log)
+            sitl = _Sitl(scenario, proxy.port if proxy is not None else port, lockstep, seed, sitl_log,
+                         opts.signing_key)
         try:
             client.wait_heartbeat(SITL_START_TIMEOUT_S if sitl else 10.0)
         except CompanionError:
@@ -350,13 +394,16 @@ def fly(opts: FlightOptions) -> FlightResult:
         if opts.progress:
             print(file=sys.stderr)
         link_counts = {}
+        rejected = {}
         if client is not None:
             link_counts = {"companion.rx": client.rx_frames, "companion.tx": client.tx_frames}
+            rejected = dict(sorted(client.rejected.items()))
             if recording.rec is not None:
                 recording.rec.metadata("companion_link_counts", {k: str(v) for k, v in link_counts.items()})
             client.close()
         if sitl is not None:
             sitl.stop()
+        proxy_counts = proxy.stop() if proxy is not None else None
         recording.close()
         final_log = None
         if log_path:
@@ -404,9 +451,21 @@ def fly(opts: FlightOptions) -> FlightResult:
         extra["controller_step_us"] = {"median": float(np.median(st)), "p99": float(np.percentile(st, 99))}
     extra["steps"] = len(step_times)
     extra["link_frames"] = link_counts
+    extra["rejected"] = rejected
+    if proxy_counts is not None:
+        extra["impairment"] = {"spec": opts.impair, **proxy_counts}
+    if opts.signing_key is not None:
+        extra["signing"] = True
     if fly_wall:
         extra["fly_wall_s"], extra["fly_sim_s"] = fly_wall, fly_sim   # the controller phase alone
     extra["phase_metrics"] = "spiral" if "whole_flight" in extra else "whole"
+    # "completed" means the sequence finished *and* the vehicle flew the trajectory
+    e3 = np.linalg.norm(arr["p"][sel] - arr["p_d"][sel], axis=1)
+    extra["max_position_error_m"] = float(e3.max())
+    if completed and e3.max() > MAX_TRACKING_ERROR_M:
+        completed = False
+        extra["reason"] = (f"position error reached {e3.max():.2f} m (> {MAX_TRACKING_ERROR_M:g} m): "
+                           "the trajectory was not flown")
     result = FlightResult(scenario=scenario.name, controller=ctrl_name, mode=mode, completed=completed,
                           sim_s=float(t_fc), wall_s=float(time.monotonic() - wall0), log=final_log,
                           metrics=mj, steady=steady, extra=extra)

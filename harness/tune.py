@@ -178,7 +178,7 @@ def main(argv=None) -> int:
     out = Path(a.out) if a.out else GAINS_DIR / f"{a.scenario}.toml"
     header = [f"Gains for the {a.scenario} scenario, generated — do not hand-edit; regenerate with:",
               f"  python -m harness.tune --scenario {a.scenario} --budget {a.budget} --seed {a.seed}",
-              f"procedure: harness/tune.py (seeded coordinate search over log-gains from fixed START values,",
+              "procedure: harness/tune.py (seeded coordinate search over log-gains from fixed START values,",
               f"  {a.budget} evaluations per controller, each = one mission in actuator mode + one in attitude mode)",
               "cost: mean over modes of spiral 3-D RMSE of the true position [m] + 0.02·mean‖τ/τmax‖²",
               "  + 2 (mission not completed) + 10 + 5·(1 − t_crash/t_end) (crash)",

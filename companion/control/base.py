@@ -14,7 +14,6 @@ import math
 from dataclasses import dataclass
 from typing import Mapping, Protocol, runtime_checkable
 
-import numpy as np
 from numpy.typing import NDArray
 
 from companion.types import AttitudeCommand, Reference, State, WrenchCommand
