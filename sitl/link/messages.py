@@ -12,7 +12,7 @@ import math
 from mavlink_defs.frames import euler_from_quat
 from mavlink_defs.mav import mav
 
-__all__ = ["Builder", "HOME_LAT_DEG", "HOME_LON_DEG", "HOME_ALT_M", "CAPABILITY_SET_ACTUATOR_TARGET"]
+__all__ = ["CAPABILITY_SET_ACTUATOR_TARGET", "HOME_ALT_M", "HOME_LAT_DEG", "HOME_LON_DEG", "Builder"]
 
 HOME_LAT_DEG = 47.397742
 HOME_LON_DEG = 8.545594

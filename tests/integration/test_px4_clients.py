@@ -12,7 +12,6 @@ client that binds its own port (MAVSDK, MAVProxy) gets a port probed free just b
 from __future__ import annotations
 
 import asyncio
-import math
 import os
 import queue
 import re
@@ -198,6 +197,14 @@ def test_qgc_style_startup_on_gcs_link(two_links):
     ts = gcs.wait_type("TIMESYNC", 2.0, lambda m: m.ts1 == 123456789)
     assert ts.tc1 > 0
 
+    # MAVLink FTP: no files, said at once (NAK FileNotFound, seq + 1) so clients fall back promptly
+    path = b"@PARAM/param.pck"
+    req = struct.pack("<HBBBBBxI", 41, 0, 4, len(path), 0, 0, 0) + path       # OpenFileRO
+    gcs.mav.file_transfer_protocol_send(0, 1, 1, list(req.ljust(251, b"\0")))
+    ftp = gcs.wait_type("FILE_TRANSFER_PROTOCOL", 2.0)
+    seq, _, opcode, size, req_opcode = struct.unpack_from("<HBBBB", bytes(ftp.payload))
+    assert (seq, opcode, size, req_opcode, ftp.payload[12]) == (42, 129, 1, 4, 10)
+
 
 # ------------------------------------------------------------------------- two links at once
 def test_gcs_and_offboard_links_at_once_acks_go_to_their_sender(two_links):
@@ -248,7 +255,7 @@ def test_gcs_and_offboard_links_at_once_acks_go_to_their_sender(two_links):
 async def _bounded(aw, timeout: float, what: str):
     try:
         return await asyncio.wait_for(aw, timeout)
-    except asyncio.TimeoutError:
+    except TimeoutError:
         raise AssertionError(f"MAVSDK: {what} did not complete within {timeout} s") from None
 
 
@@ -326,6 +333,9 @@ async def _mavsdk_flight(port: int, sitl: SitlProcess) -> dict:
             # -- offboard, attitude setpoints: hold the heading, thrust above hover → climbs
             att = await _first(tel.subscribe_attitude_euler(), lambda a: True, 2.0, "attitude")
             await _bounded(off.set_attitude(Attitude(0.0, 0.0, att.yaw_deg, 0.60)), 2.0, "set_attitude")
+            # MAVSDK now streams at 20 Hz; this FC wants ≥ 2 setpoints in 1 s before OFFBOARD (DESIGN §5),
+            # PX4 v1.13 takes the first one, so let the stream start (see docs/COMPATIBILITY.md)
+            await asyncio.sleep(0.3)
             await _bounded(off.start(), 5.0, "offboard.start (attitude)")
             await _first(tel.subscribe_flight_mode(), lambda m: m == FlightMode.OFFBOARD, 3.0, "OFFBOARD")
             z0 = (await tel.position()).relative_altitude_m
@@ -384,9 +394,11 @@ class _MavProxy:
 
     def __init__(self, port: int) -> None:
         self.home = tempfile.TemporaryDirectory()
-        exe = Path(sys.executable).with_name("mavproxy.py")
-        cmd = [sys.executable, str(exe) if exe.exists() else "-m", *([] if exe.exists() else ["MAVProxy.mavproxy"]),
-               "--master", f"udpin:127.0.0.1:{port}", "--no-state"]
+        exe = Path(sys.executable).with_name("mavproxy.py")     # the script the mavproxy wheel installs
+        if not exe.exists():
+            pytest.fail(f"{exe} missing; install the test extra (mavproxy)")
+        # no --daemon/--non-interactive: those skip the stdin reader; with a pipe it is still headless
+        cmd = [sys.executable, str(exe), "--master", f"udpin:127.0.0.1:{port}", "--no-state"]
         # HOME isolates ~/.mavinit.scr and MAVProxy's state directory from the user's
         env = dict(os.environ, HOME=self.home.name, PYTHONUNBUFFERED="1")
         self.proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
