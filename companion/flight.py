@@ -272,10 +272,24 @@ def fly(opts: FlightOptions) -> FlightResult:
             sitl = _Sitl(scenario, proxy.port if proxy is not None else port, lockstep, seed, sitl_log,
                          opts.signing_key)
         try:
-            client.wait_heartbeat(SITL_START_TIMEOUT_S if sitl else 10.0)
+            if sitl is None:
+                client.wait_heartbeat(10.0)
+            else:      # in short waits, so that a SITL that exits at once (bad configuration) is seen at once
+                t_give_up = time.monotonic() + SITL_START_TIMEOUT_S
+                while True:
+                    try:
+                        client.wait_heartbeat(min(0.5, max(0.01, t_give_up - time.monotonic())))
+                        break
+                    except CompanionError:
+                        if not sitl.alive():
+                            raise
+                        if time.monotonic() >= t_give_up:
+                            from companion.errors import NoHeartbeat
+                            raise NoHeartbeat(url, SITL_START_TIMEOUT_S) from None
         except CompanionError:
             if sitl is not None and not sitl.alive():
-                raise CompanionError(f"the SITL exited: {sitl.stderr_text().strip().splitlines()[-1:]}") from None
+                last = (sitl.stderr_text().strip().splitlines() or ["(no message)"])[-1]
+                raise CompanionError(f"the SITL exited: {last}") from None
             raise
         client.command_blocking(mav.MAV_CMD_SET_MESSAGE_INTERVAL, mav.MAVLINK_MSG_ID_ODOMETRY, 1e6 / rate_hz)
         for mid in QUIET_STREAMS:   # high-rate streams the controller does not read (ODOMETRY has it all)
@@ -406,6 +420,8 @@ def fly(opts: FlightOptions) -> FlightResult:
         proxy_counts = proxy.stop() if proxy is not None else None
         recording.close()
         final_log = None
+        if client is None or client.autopilot_hb is None:
+            log_path = None      # no autopilot ever answered: nothing was flown, nothing is written
         if log_path:
             if sitl_log is not None and os.path.exists(sitl_log) and own_log and os.path.exists(own_log):
                 from mavlink_defs.recording.merge import merge

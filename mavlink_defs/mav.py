@@ -22,6 +22,7 @@ __all__ = ["mav", "connect", "MemoryConn"]
 import socket  # noqa: E402
 import threading  # noqa: E402
 
+UDP_RCVBUF = 1 << 21      # bytes asked for each UDP link's receive buffer (capped by net.core.rmem_max)
 _PAIRS: dict[str, list] = {}
 _PAIRS_LOCK = threading.Lock()
 
@@ -93,4 +94,10 @@ def connect(url: str, *, source_system: int, source_component: int, **kwargs):
                                       source_component=source_component, **kwargs)
     conn.mav = mav.MAVLink(conn, srcSystem=source_system, srcComponent=source_component)
     conn.mav.robust_parsing = True
+    sk = getattr(conn, "port", None)
+    if isinstance(sk, socket.socket) and sk.type == socket.SOCK_DGRAM:
+        try:   # room for bursts (a flood, a descheduled process): the kernel drops what does not fit
+            sk.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, UDP_RCVBUF)
+        except OSError:
+            pass
     return conn

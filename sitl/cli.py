@@ -39,6 +39,11 @@ def build_parser() -> argparse.ArgumentParser:
                     help="wall seconds to wait for an answering setpoint before free-running")
     ap.add_argument("--lockstep-hold", type=float, default=30.0, metavar="S",
                     help="wall seconds the lockstep clock waits at t=0 for a client")
+    ap.add_argument("--mav-sign-cfg", type=int, choices=(0, 1, 2), default=0,
+                    help="MAVLink 2 signing (PX4 MAV_SIGN_CFG-like): 0 off, 1 required on the offboard link, "
+                         "2 required on every link; the key comes from --signing-key-file or $MAVLINK_SIGNING_KEY")
+    ap.add_argument("--signing-key-file", default=None, metavar="PATH",
+                    help="file holding the signing key (64 hex digits or a passphrase); never the key itself")
     ap.add_argument("-v", "--verbose", action="store_true", help="log FC events to stderr")
     return ap
 
@@ -56,7 +61,15 @@ def main(argv: list[str] | None = None) -> int:
         links = [LinkSpec(args.link, "offboard", dict(ONBOARD_RATES_HZ))]
         if args.gcs:
             links.append(LinkSpec(args.gcs, "gcs", dict(NORMAL_RATES_HZ)))
-        opts = RunnerOptions(lockstep=args.lockstep,
+        key = None
+        if args.mav_sign_cfg > 0:
+            from mavlink_defs.signing import KEY_ENV, load_key
+            key = load_key(args.signing_key_file)
+            if key is None:
+                print(f"sitl: --mav-sign-cfg {args.mav_sign_cfg} needs --signing-key-file or ${KEY_ENV}",
+                      file=sys.stderr)
+                return 2
+        opts = RunnerOptions(lockstep=args.lockstep, signing_key=key, sign_cfg=args.mav_sign_cfg,
                              seed=scenario.run.seed if args.seed is None else args.seed,
                              lockstep_timeout_s=args.lockstep_timeout, lockstep_hold_s=args.lockstep_hold,
                              duration_s=args.duration, record=args.record)

@@ -31,6 +31,7 @@ __all__ = ["LinkSpec", "Runner", "RunnerOptions"]
 log = logging.getLogger("sitl")
 
 TRUTH_RATE_HZ = 50.0
+REJECT_REPORT_S = 1.0    # s of sim time between STATUSTEXT reports of rejected input (rate limit)
 SPIN_S = 500e-6          # wall s of busy polling for a lockstep answer before blocking in select()
 
 
@@ -50,6 +51,8 @@ class RunnerOptions:
     duration_s: float | None = None     # stop after this much sim time (None: run until signalled)
     record: str | None = None           # MCAP path
     spin_s: float = SPIN_S              # busy-poll before blocking (0 when sharing a process and its GIL)
+    signing_key: bytes | None = None    # MAVLink 2 signing key (mavlink_defs.signing)
+    sign_cfg: int = 0                   # MAV_SIGN_CFG-like: 0 off, 1 offboard link signed, 2 all links
 
 
 class Runner:
@@ -78,7 +81,13 @@ class Runner:
         for spec in links:
             ep = Endpoint(spec.url, spec.name, tap=tap)
             ep.scheduler = StreamScheduler(spec.rates)
+            if opts.signing_key is not None and opts.sign_cfg > 0:
+                from mavlink_defs import signing
+                # required on the offboard link (1) or on every link (2); others sign but accept unsigned
+                signing.enable(ep.mav, opts.signing_key, require=opts.sign_cfg >= 2 or spec.name == "offboard")
             self.endpoints.append(ep)
+        self._reported_rejects: dict[str, int] = {}
+        self._next_reject_report_us = 0
         self._wake_r, self._wake_w = os.pipe()
         os.set_blocking(self._wake_r, False)
         os.set_blocking(self._wake_w, False)
@@ -134,6 +143,27 @@ class Runner:
         log.info(text)
         for ep in self.endpoints:
             self.handler.statustext(ep, severity, text)
+
+    def rejected(self) -> dict[str, int]:
+        """Every rejected input so far, by kind (link parse errors + handler refusals)."""
+        total: dict[str, int] = {}
+        for c in [ep.rejected for ep in self.endpoints] + [self.handler.rejected]:
+            for k, v in c.items():
+                total[k] = total.get(k, 0) + v
+        return total
+
+    def _report_rejects(self) -> None:
+        """At most one STATUSTEXT per REJECT_REPORT_S of sim time: what was rejected since the last."""
+        self._next_reject_report_us = self.t_us + int(REJECT_REPORT_S * 1e6)
+        now = self.rejected()
+        prev = self._reported_rejects
+        new = {k: v - prev.get(k, 0) for k, v in now.items() if v > prev.get(k, 0)}
+        if not new:
+            return
+        self._reported_rejects = now
+        kinds = sorted(new.items(), key=lambda kv: -kv[1])
+        text = f"rejected {sum(new.values())}: " + " ".join(f"{k}={v}" for k, v in kinds)
+        self._status(text, mav.MAV_SEVERITY_WARNING)
 
     def _answered(self, t_state_us: int) -> bool:
         """Has the setpoint answering the state message stamped ``t_state_us`` arrived?
@@ -260,6 +290,8 @@ class Runner:
             if tick % bat_every == 0:
                 fc.set_battery(veh.battery_voltage / cells, veh.battery_remaining)
             self._broadcast_fc_text()
+            if self.t_us >= self._next_reject_report_us:
+                self._report_rejects()
             if self.recorder is not None and tick % truth_every == 0:
                 self._record_truth()
             if end_us is not None and self.t_us >= end_us:
@@ -270,6 +302,10 @@ class Runner:
                     yield w
 
     def close(self) -> None:
+        rej = self.rejected()
+        if rej:
+            import json
+            log.warning("rejected input %s", json.dumps(dict(sorted(rej.items()))))
         if self.recorder is not None:
             try:
                 # frames counted at the sockets, independently of the recorder, for checking the file
@@ -277,6 +313,8 @@ class Runner:
                 for ep in self.endpoints:
                     counts[f"sitl.{ep.name}.rx"] = str(ep.rx_frames)
                     counts[f"sitl.{ep.name}.tx"] = str(ep.tx_frames)
+                for k, v in rej.items():
+                    counts[f"sitl.rejected.{k}"] = str(v)
                 self.recorder.metadata("sitl_link_counts", counts)
                 self.recorder.close()
             finally:

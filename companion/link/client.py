@@ -9,6 +9,7 @@ and out is handed byte-exact to ``tap(direction, bytes)`` for the recorder.
 from __future__ import annotations
 
 import collections
+import math
 import select
 import time
 
@@ -19,6 +20,24 @@ from mavlink_defs.wire import read_datagrams
 __all__ = ["MavlinkClient", "PendingCommand", "command_name", "result_name"]
 
 HEARTBEAT_LOSS_S = 3.0
+_MAX_POS_M, _MAX_VEL_MS, _MAX_RATE = 1e5, 1e3, 1e3   # beyond these an ODOMETRY is not a vehicle's state
+
+
+def plausible_odometry(m) -> bool:
+    """A state the controller may use: finite, unit quaternion, positions/velocities/rates in bounds."""
+    try:
+        q = m.q
+        n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+        if not abs(n - 1.0) < 0.1:
+            return False
+        for v, lim in ((m.x, _MAX_POS_M), (m.y, _MAX_POS_M), (m.z, _MAX_POS_M), (m.vx, _MAX_VEL_MS),
+                       (m.vy, _MAX_VEL_MS), (m.vz, _MAX_VEL_MS), (m.rollspeed, _MAX_RATE),
+                       (m.pitchspeed, _MAX_RATE), (m.yawspeed, _MAX_RATE)):
+            if not abs(v) < lim:          # also False for NaN
+                return False
+        return m.time_usec < (1 << 62)
+    except (TypeError, AttributeError, IndexError):
+        return False
 SPIN_S = 500e-6      # wall s of busy polling before blocking (see wait_readable)
 
 
@@ -48,7 +67,7 @@ class MavlinkClient:
 
     def __init__(self, url: str, *, sysid: int = 1, compid: int = mav.MAV_COMP_ID_ONBOARD_COMPUTER,
                  target=(1, 1), tap=None, ack_timeout_s: float = 0.5, retries: int = 3,
-                 spin_s: float | None = None, pump=None) -> None:
+                 spin_s: float | None = None, pump=None, signing_key: bytes | None = None) -> None:
         self.url = url
         self.spin_s = SPIN_S if spin_s is None else spin_s
         self.pump = pump     # in-process: advances the peer instead of blocking (harness.engine)
@@ -56,6 +75,7 @@ class MavlinkClient:
         self.mav = self.conn.mav
         self.fd = self.conn.fd
         self.target = target
+        self.sysid, self.compid = sysid, compid
         self.tap = tap
         self.ack_timeout_s = ack_timeout_s
         self.retries = retries
@@ -69,6 +89,9 @@ class MavlinkClient:
         self.tx_frames = 0
         self.rejected: collections.Counter[str] = collections.Counter()
         self.log_time_ns = 0   # set by the flight loop: FC time of the current state (lockstep clock)
+        if signing_key is not None:
+            from mavlink_defs import signing
+            signing.enable(self.mav, signing_key, require=True)   # the autopilot's frames must be signed too
 
     # -- I/O -------------------------------------------------------------------------------
     def send(self, msg) -> None:
@@ -118,9 +141,20 @@ class MavlinkClient:
                 self.last_hb_wall = time.monotonic()
                 self.autopilot_hb = m
             elif mid == mav.MAVLINK_MSG_ID_COMMAND_ACK:
+                if m.target_system not in (0, self.sysid) or m.target_component not in (0, self.compid):
+                    self.rejected["wrong_target"] += 1      # an ACK for someone else's command
+                    continue
                 p = self.pending.get(m.command)
                 if p is not None and m.result != mav.MAV_RESULT_IN_PROGRESS:
                     p.result = m.result
+            elif mid == mav.MAVLINK_MSG_ID_ODOMETRY:
+                if m.get_srcComponent() != self.target[1] or not plausible_odometry(m):
+                    self.rejected["invalid_state"] += 1
+                    continue
+                # a streaming state is as good a sign of life as a heartbeat: in lockstep a slowed
+                # simulation may space its 1 Hz (sim time) heartbeats more than 3 s of wall time apart
+                if self.autopilot_hb is not None:
+                    self.last_hb_wall = time.monotonic()
             elif mid == mav.MAVLINK_MSG_ID_EXTENDED_SYS_STATE:
                 self.landed_state = m.landed_state
             elif mid == mav.MAVLINK_MSG_ID_STATUSTEXT:

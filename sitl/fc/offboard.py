@@ -33,6 +33,7 @@ IGNORE_ATTITUDE = 1 << 7
 MIN_COUNT = 2      # setpoints within WINDOW_S for "streaming" (> 2 Hz)
 WINDOW_S = 1.0     # s
 _Q_NORM_TOL = 0.1  # | ‖q‖ − 1 | above this is rejected (not a quaternion someone meant)
+MAX_BODY_RATE = math.radians(1800.0)   # rad/s  |rate| above this is rejected (PX4's MC_*RATE_MAX upper bound)
 
 
 @dataclass(frozen=True, slots=True)
@@ -72,6 +73,7 @@ def parse_attitude_setpoint(t: float, type_mask: int, q, body_rates_frd, thrust:
     """Validated msg-82 setpoint per PX4's type_mask rules, or None.
 
     Rejected: non-finite used fields, non-unit quaternion (|‖q‖ − 1| > 0.1), thrust outside [0, 1],
+    a body rate beyond ``MAX_BODY_RATE``,
     and a mask that ignores attitude and all three rates (nothing to control).
     """
     m = int(type_mask)
@@ -93,7 +95,7 @@ def parse_attitude_setpoint(t: float, type_mask: int, q, body_rates_frd, thrust:
         for i in range(3):
             if given[i]:
                 r[i] = float(body_rates_frd[i])
-                if not math.isfinite(r[i]):
+                if not (math.isfinite(r[i]) and abs(r[i]) <= MAX_BODY_RATE):
                     return None
         th = None
         if not (m & IGNORE_THRUST):

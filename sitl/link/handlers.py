@@ -6,7 +6,9 @@ the PARAM protocol (INT32 values bytewise-encoded, as PX4 does), the (empty) mis
 MAVLink FTP (no files: NAKs), TIMESYNC and PING. Every other command goes
 to ``fc.handle_command``. Every COMMAND_LONG/COMMAND_INT for us gets one COMMAND_ACK to its
 sender. Messages aimed at another system are ignored and counted; invalid setpoints are
-rejected by the FC and counted here.
+rejected by the FC and counted here; in OFFBOARD, setpoints from anyone but the (sysid, compid)
+that took OFFBOARD are ignored and counted (``not_owner``). Counts are reported by the runner as
+rate-limited STATUSTEXT, never one text per rejected message.
 """
 
 from __future__ import annotations
@@ -60,6 +62,7 @@ class Handler:
         self.rejected: collections.Counter[str] = collections.Counter()
         self.last_setpoint_time_us: int | None = None   # timestamp carried by the last accepted setpoint
         self.setpoints_accepted = 0
+        self.offboard_owner: tuple[int, int] | None = None   # (sysid, compid) that took OFFBOARD
 
     # -- entry -----------------------------------------------------------------------------
     def handle(self, ep, msg, t_us: int) -> None:
@@ -69,9 +72,21 @@ class Handler:
             return
         try:
             fn(self, ep, msg, t_us)
-        except Exception as e:  # a handler must never take the SITL down
-            self.rejected["handler_error"] += 1
-            self.statustext(ep, mav.MAV_SEVERITY_ERROR, f"rejected {msg.get_type()}: {type(e).__name__}")
+        except Exception:  # a handler must never take the SITL down
+            self.rejected["handler_error"] += 1   # reported with the other rejections, rate-limited
+
+    def _from_owner(self, msg) -> bool:
+        """In OFFBOARD, only the (sysid, compid) that took OFFBOARD controls; others are counted."""
+        if not self.fc.offboard_active:
+            self.offboard_owner = None
+            return True
+        src = (msg.get_srcSystem(), msg.get_srcComponent())
+        if self.offboard_owner is None:
+            self.offboard_owner = src     # OFFBOARD entered some other way (failsafe exit, param)
+        if src != self.offboard_owner:
+            self.rejected["not_owner"] += 1
+            return False
+        return True
 
     def _for_us(self, msg) -> bool:
         ts = getattr(msg, "target_system", 0)
@@ -101,8 +116,11 @@ class Handler:
             params = (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7)
         result, text = self._link_command(ep, cmd, params, t_us)
         if result is None:
+            was_offboard = self.fc.offboard_active
             r = self.fc.handle_command(cmd, params, t_us * 1e-6)
             result, text = r.result, r.text
+            if self.fc.offboard_active and not was_offboard:
+                self.offboard_owner = (msg.get_srcSystem(), msg.get_srcComponent())
         ep.send(mav.MAVLink_command_ack_message(cmd, result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent()))
         if text:
             sev = mav.MAV_SEVERITY_INFO if result == mav.MAV_RESULT_ACCEPTED else mav.MAV_SEVERITY_WARNING
@@ -141,7 +159,7 @@ class Handler:
         return None, None
 
     def _actuator_setpoint(self, ep, msg, t_us):
-        if not self._for_us(msg):
+        if not self._for_us(msg) or not self._from_owner(msg):
             return
         if msg.group_mlx != 0:
             self.rejected["actuator_group"] += 1
@@ -153,7 +171,7 @@ class Handler:
             self.rejected["invalid_setpoint"] += 1
 
     def _attitude_setpoint(self, ep, msg, t_us):
-        if not self._for_us(msg):
+        if not self._for_us(msg) or not self._from_owner(msg):
             return
         ok = self.fc.on_attitude_setpoint(t_us * 1e-6, msg.type_mask, msg.q,
                                           (msg.body_roll_rate, msg.body_pitch_rate, msg.body_yaw_rate),
@@ -207,12 +225,12 @@ class Handler:
             self.statustext(ep, mav.MAV_SEVERITY_WARNING, f"param {pid} unknown")
             return
         value = msg.param_value
-        if self.fc.params.type_of(name) == mav.MAV_PARAM_TYPE_INT32:
-            # Bytewise, as PX4 reads it, when the sender declares an integer type (MAVSDK, QGC, MAVProxy
-            # with PX4). Deviation: a sender declaring REAL32 with an integral value is read as a C cast,
-            # where PX4 would reinterpret the bytes; nothing valid is lost by being lenient.
-            if msg.param_type in _INT_PARAM_TYPES or not (math.isfinite(value) and value == int(value)):
-                value = float(_int32_from_wire(value))
+        # INT32: bytewise, as PX4 reads it, when the sender declares an integer type (MAVSDK, QGC,
+        # MAVProxy with PX4). Deviation: a sender declaring REAL32 with an integral value is read as a
+        # C cast, where PX4 would reinterpret the bytes; nothing valid is lost by being lenient.
+        cast = msg.param_type not in _INT_PARAM_TYPES and math.isfinite(value) and value == int(value)
+        if self.fc.params.type_of(name) == mav.MAV_PARAM_TYPE_INT32 and not cast:
+            value = float(_int32_from_wire(value))
         if not self.fc.params.set(name, value):
             self.rejected["param_range"] += 1
             self.statustext(ep, mav.MAV_SEVERITY_WARNING, f"param {name}: {msg.param_value} rejected")

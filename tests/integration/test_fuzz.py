@@ -1,0 +1,45 @@
+"""Fuzzing both MAVLink inputs while a lockstep flight is in OFFBOARD (issue 6 "Fuzzing")."""
+
+from __future__ import annotations
+
+import pytest
+
+from harness.fuzz import KINDS, accuracy_difference, run_flight
+
+pytestmark = pytest.mark.integration
+
+FRAMES = 50_000
+DURATION_S = 12.0     # s of FC time: the fuzzed flight outlasts 5 s of flood at 10,000 frames/s here
+
+
+def test_fuzzing_50k_frames_mid_flight_changes_nothing_and_is_counted():
+    ref = run_flight("paper", DURATION_S, 1)
+    fz = run_flight("paper", DURATION_S, 1, frames=FRAMES, rate=10_000.0, fuzz_seed=1)
+    # every frame went out while the vehicle was in OFFBOARD (the injector sends only then), at the flood rate
+    assert fz["frames_sent"] >= FRAMES and fz["offboard_seen"]
+    assert fz["frames_sent"] / fz["fuzz_wall_s"] > 8000, fz["fuzz_wall_s"]   # 10,000/s asked; some pacing slack
+    for to in ("sitl", "companion"):
+        assert set(fz["sent"][to]) == set(KINDS)
+    # no crash, no escaped exception: both processes ended normally and the flight completed
+    assert fz["sitl_exit"] == 0 and fz["companion"]["completed"] and ref["companion"]["completed"]
+    # lockstep is deterministic, so "unchanged accuracy" is exact: not one state or setpoint was disturbed
+    # (the one lockstep time-out of each run is the SITL waiting after the companion has finished)
+    assert fz["lockstep_timeouts"] == ref["lockstep_timeouts"] <= 1
+    assert accuracy_difference(ref["companion"], fz["companion"]) == 0.0
+    assert fz["companion"]["steps"] == ref["companion"]["steps"]
+    # rejected input is counted by kind on both sides
+    srej, crej = fz["sitl_rejected"], fz["companion"]["rejected"]
+    for k in ("bad_crc", "bad_prefix", "truncated", "unknown_msgid", "wrong_target", "invalid_setpoint"):
+        assert srej.get(k, 0) > 0, (k, srej)
+    for k in ("bad_crc", "truncated", "unknown_msgid", "wrong_target", "other_system", "invalid_state"):
+        assert crej.get(k, 0) > 0, (k, crej)
+    # wrong-target frames are all caught (each one is a plausible setpoint or command for another system)
+    # (≥ 99 %: a flood can overflow a loopback socket buffer, and the kernel drops a few datagrams)
+    assert srej["wrong_target"] >= 0.99 * fz["sent"]["sitl"]["wrong_target"]
+    assert crej["wrong_target"] >= 0.99 * fz["sent"]["companion"]["wrong_target"]   # (+ ACKs the SITL sent others)
+    assert crej["other_system"] >= 0.99 * fz["sent"]["companion"]["foreign_source"]
+    # nearly every frame is accounted for as a rejection (the rest: foreign messages no handler reads)
+    assert sum(crej.values()) >= 0.9 * sum(fz["sent"]["companion"].values()), crej
+    assert not ref["companion"]["rejected"]
+    # reported as STATUSTEXT, rate-limited to one per second of sim time
+    assert 1 <= fz["reject_reports"] <= DURATION_S + 2, fz["reject_reports"]
