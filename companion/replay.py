@@ -50,8 +50,8 @@ def replay_to(path: str | Path, url: str, speed: float = 1.0, *, progress: bool 
                 now = time.perf_counter()
                 if now >= due:
                     break
-                if due - now > 0.002:
-                    time.sleep(due - now - 0.001)   # coarse sleep, then spin for the last ms
+                if due - now > 0.004:
+                    time.sleep(due - now - 0.003)   # coarse sleep, then spin for the last 3 ms
             conn.write(data)
         return len(frames)
     finally:
