@@ -118,7 +118,9 @@ def run_compare(scenario: str, mode: str | None, duration: float | None, seed: i
         _, _, _, sat = _internals(log)
         det = r.extra["details"]
         res["controllers"][c] = {
-            "completed": r.completed, "log": log, "metrics": r.metrics, "steady": r.steady,
+            "completed": r.completed, "reason": r.extra.get("reason", ""), "log": log,
+            "max_position_error_m": r.extra.get("max_position_error_m"),
+            "metrics": r.metrics, "steady": r.steady,
             "settling_time_s": det["settling_time_s"], "effort": det["effort"],
             "total_variation": det["total_variation"], "pct_saturated": float(100 * sat.mean()) if sat.size else None,
             "controller_step_us": r.extra.get("controller_step_us"), "t_start": r.samples[0].state.t,
@@ -167,6 +169,12 @@ def format_tables(res: dict) -> str:
         st = (r["controller_step_us"] or {}).get("median", math.nan)
         out.append(f"{c:<24}{r['effort']:16.4g}{r['total_variation']:12.4g}{r['pct_saturated']:13.1f}"
                    f"{st:9.1f}{PAPER_TABLE4_MS[fam]:9.2f}{str(r['completed']):>11}")
+    out += ["", "What each controller did:"]
+    for c in CONTROLLERS:
+        r = C[c]
+        out.append(f"  {c:<24} " + ("flew the trajectory and completed the sequence" if r["completed"]
+                                    else f"did not complete: {r['reason'] or 'sequence not finished'}")
+                   + f" (max position error {r['max_position_error_m']:.2f} m)")
     if res["eps_sweep"]:
         out += ["", "HGDO ε sweep (paper Fig. 2): estimation RMSE of d̂ against the SITL's true δa/m and J⁻¹δb "
                 "(the HGDO estimates the lumped disturbance, model error included), over the metrics phase "

@@ -81,6 +81,13 @@ class GroundContact:
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
+class Events:
+    """Scenario events (issue 6): one motor's thrust to zero at a set sim time."""
+    motor_failure_s: float = field(-1.0, range=(-1.0, 1e5))   # s of sim time; negative: never
+    motor_failure_index: int = field(1, range=(1, 4))         # rotor 1..4 of the "+" layout (eqs. 2–5)
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
 class SitlConfig:
     physics_rate_hz: float = field(range=(1000.0, 100000.0))   # Hz, fixed-step RK4
     ground: bool = True
@@ -91,6 +98,7 @@ class SitlConfig:
     sensors: Sensors = field(default_factory=Sensors)
     ground_contact: GroundContact = field(default_factory=GroundContact)
     fc: dict[str, float] = field(default_factory=dict)        # PX4 parameter overrides for the FC
+    events: Events = field(default_factory=Events)
 
 
 def sitl_config_from_mapping(data: dict[str, Any], *, file: str = "<data>") -> SitlConfig:

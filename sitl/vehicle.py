@@ -108,6 +108,8 @@ class SimVehicle:
         self.sensors = SensorModel(cfg.sensors, sensor_rng)
 
         self.ideal = veh.actuators == "ideal"
+        self._fail_t = float(cfg.events.motor_failure_s)      # < 0: no motor failure
+        self._fail_index = int(cfg.events.motor_failure_index)
         if self.ideal:
             wmax = veh.motor.omega_max if veh.motor is not None else math.inf
             self.act = IdealActuators(thrust_max=veh.limits.thrust_max, torque_max=veh.limits.torque_max,
@@ -153,6 +155,8 @@ class SimVehicle:
         if self.ideal:
             act.update(c0, c1, c2, c3, armed is True or bool(armed))
         else:
+            if self._fail_t >= 0.0 and self.t >= self._fail_t and not act.failed:
+                act.fail_motor(self._fail_index)     # scenario event: one motor's thrust to zero
             act.update(c0, c1, c2, c3, armed is True or bool(armed), self._n)
         self._advance(act.thrust, act.tx, act.ty, act.tz, act.h_rotor)
 

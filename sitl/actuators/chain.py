@@ -56,6 +56,7 @@ class EscMotorChain:
                                     v_empty_cell=bat.v_empty_cell, internal_resistance=bat.internal_resistance,
                                     soc0=bat.soc0)
         self._rate_dt = e.rate_hz * dt
+        self.failed: frozenset[int] = frozenset()     # rotors (1..4) that make no thrust
         self._esc_k = -1
         self.outputs = [self.esc.encode(0.0, False)] * 4
         self._k, self._b, self._l, self._ir = float(k_true), float(b_true), float(vehicle.arm_length), \
@@ -91,6 +92,19 @@ class EscMotorChain:
             d = esc.decode
             self.motor.set_targets(d(o[0]), d(o[1]), d(o[2]), d(o[3]))
         w1, w2, w3, w4 = self.motor.step(self.battery.voltage)
+        f = self.failed
+        if f:                                           # failed motors make no thrust (issue 6 event)
+            if 1 in f:
+                w1 = 0.0
+            if 2 in f:
+                w2 = 0.0
+            if 3 in f:
+                w3 = 0.0
+            if 4 in f:
+                w4 = 0.0
+            om = self.motor.omega
+            for i in f:
+                om[i - 1] = 0.0
         s1, s2, s3, s4 = w1 * w1, w2 * w2, w3 * w3, w4 * w4
         kk = self._k
         kl = kk * self._l
@@ -99,6 +113,10 @@ class EscMotorChain:
         self.ty = kl * (s2 - s4)                        # eq. 4, FRD pitch = −τχ
         self.tz = self._b * (s1 + s3 - s2 - s4)         # eq. 5, FRD yaw = −τη
         self.h_rotor = self._ir * (-w1 + w2 - w3 + w4)  # 1, 3 counter-clockwise: −z FRD
+
+    def fail_motor(self, index: int) -> None:
+        """Rotor ``index`` (1..4) stops making thrust from now on (motor failure event)."""
+        self.failed = self.failed | {int(index)}
 
     def after_step(self, dt: float) -> None:
         """Discharge the battery by this step's electrical power."""
