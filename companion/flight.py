@@ -14,7 +14,6 @@ import math
 import os
 import shutil
 import signal
-import socket
 import subprocess
 import sys
 import tempfile
@@ -24,13 +23,13 @@ from pathlib import Path
 
 import numpy as np
 
-from companion.errors import CompanionError, ScenarioError
+from companion.errors import CompanionError
 from companion.link.client import MavlinkClient
 from companion.control_loop import build_loop, command_vector
 from companion.link.encode import neutral_setpoint
-from mavlink_defs import timebase
 from mavlink_defs.mav import mav
 from mavlink_defs.px4_modes import AutoSubMode, MainMode
+from mavlink_defs.proc import free_udp_port, stop_process
 from mavlink_defs.scenario import Scenario, load_scenario
 
 INTERNALS_SCHEMA = {"type": "object", "description": "controller internals (ENU/FLU, SI): errors, "
@@ -120,12 +119,7 @@ def default_log_path(scenario: str, controller: str, logs_dir: str | Path = "log
     return Path(logs_dir) / f"{stamp}-{scenario}-{controller}.mcap"
 
 
-def _free_udp_port() -> int:
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
+_free_udp_port = free_udp_port   # kept for callers of the old private name
 
 
 class _Sitl:
@@ -155,14 +149,7 @@ class _Sitl:
         return self.stderr.read().decode(errors="replace")[-2000:]
 
     def stop(self) -> int | None:
-        if self.proc.poll() is None:
-            self.proc.send_signal(signal.SIGTERM)
-            try:
-                self.proc.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait()
-        return self.proc.returncode
+        return stop_process(self.proc)
 
 
 class _ImpairProxy:

@@ -30,7 +30,6 @@ import argparse
 import json
 import math
 import os
-import signal
 import struct
 import subprocess
 import sys
@@ -172,13 +171,7 @@ def _offboard_heartbeat(data: bytes) -> bool | None:
     return (custom_mode >> 16) & 0xFF == 6
 
 
-def _free_port() -> int:
-    import socket
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind(("127.0.0.1", 0))
-    p = s.getsockname()[1]
-    s.close()
-    return p
+from mavlink_defs.proc import free_udp_port as _free_port, stop_process  # noqa: E402
 
 
 def run_flight(scenario: str, duration: float, seed: int, *, frames: int = 0, rate: float = 10000.0,
@@ -244,13 +237,7 @@ def run_flight(scenario: str, duration: float, seed: int, *, frames: int = 0, ra
                 sitl_err.seek(0)
                 raise RuntimeError(f"the SITL exited ({sitl.returncode}): {sitl_err.read().decode()[-800:]}")
     finally:
-        if sitl.poll() is None:
-            sitl.send_signal(signal.SIGTERM)
-            try:
-                sitl.wait(timeout=15)
-            except subprocess.TimeoutExpired:
-                sitl.kill()
-                sitl.wait()
+        stop_process(sitl, 15.0)
         if comp.poll() is None:
             comp.kill()
             comp.wait()

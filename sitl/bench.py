@@ -10,12 +10,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import signal
 import subprocess
 import sys
 import time
 
 from mavlink_defs.mav import connect, mav
+from mavlink_defs.proc import stop_process
 
 __all__ = ["lockstep_echo", "main"]
 
@@ -65,11 +65,7 @@ def lockstep_echo(scenario: str = "delivery", sim_s: float = 10.0, rate_hz: floa
         return {"scenario": scenario, "rate_hz": rate_hz, "sim_s": sim, "wall_s": wall,
                 "rtf": sim / wall, "us_per_state": wall / max(1, n - 1) * 1e6}
     finally:
-        proc.send_signal(signal.SIGTERM)
-        try:
-            proc.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
+        stop_process(proc)
         cli.close()
 
 

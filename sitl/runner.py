@@ -24,7 +24,7 @@ from sitl.clock import ClockMode, Pacer
 from sitl.link.endpoint import Endpoint
 from sitl.link.handlers import Handler
 from sitl.link.messages import Builder
-from sitl.link.telemetry import NORMAL_RATES_HZ, ONBOARD_RATES_HZ, StreamScheduler
+from sitl.link.telemetry import ONBOARD_RATES_HZ, StreamScheduler
 
 __all__ = ["LinkSpec", "Runner", "RunnerOptions"]
 

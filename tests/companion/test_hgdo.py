@@ -1,6 +1,5 @@
 """HGDO (eqs. 16–18): zero start, exact first-order response, applied-input feeding."""
 
-import math
 
 import numpy as np
 import pytest

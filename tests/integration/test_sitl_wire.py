@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import struct
 import time
 from pathlib import Path
 
@@ -130,10 +129,10 @@ def test_offboard_loss_failsafe_lands_within_timeout(sitl):
     assert sitl.command(mav.MAV_CMD_DO_SET_MODE, *OFFBOARD).result == mav.MAV_RESULT_ACCEPTED
     _stream_attitude(sitl, 0.62, 1.5)                       # up and away from the ground
     t_stop = time.monotonic()
-    hb = sitl.wait_type("HEARTBEAT", 3.0, lambda m: modes_from_custom(m.custom_mode) == (MainMode.AUTO, AutoSubMode.LAND))
-    # heartbeat is 1 Hz: the mode switch itself is reported at once by STATUSTEXT; use the heartbeat bound + 1 s
-    assert time.monotonic() - t_stop < 1.0 + 0.3 + 1.0
-    st = [m for m in sitl.recv(0.1) if m.get_type() == "STATUSTEXT"]
+    # the FC announces the failsafe at once (STATUSTEXT, as PX4): within COM_OF_LOSS_T (1 s) + 0.3 s
+    sitl.wait_type("STATUSTEXT", 3.0, lambda m: "failsafe" in m.text.lower())
+    assert time.monotonic() - t_stop < 1.0 + 0.3
+    sitl.wait_type("HEARTBEAT", 3.0, lambda m: modes_from_custom(m.custom_mode) == (MainMode.AUTO, AutoSubMode.LAND))
     # it lands and disarms
     sitl.wait_type("HEARTBEAT", 30.0, lambda m: not (m.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED))
     es = sitl.wait_type("EXTENDED_SYS_STATE", 3.0)

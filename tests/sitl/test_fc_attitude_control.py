@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from mavlink_defs.frames import quat_equal, quat_from_euler, quat_multiply, quat_normalize
+from mavlink_defs.frames import quat_equal, quat_from_euler, quat_multiply
 from sitl.fc.attitude_control import AttitudeControl, quat_from_two_vectors
 
 

@@ -11,7 +11,7 @@ import pytest
 
 from mavlink_defs.config import ConfigError
 from mavlink_defs.mav import mav
-from mavlink_defs.px4_modes import AutoSubMode, MainMode
+from mavlink_defs.px4_modes import MainMode
 from mavlink_defs.vehicle import load_vehicle
 from sitl.fc import FlightController
 from sitl.fc.params import ParamTable, load_param_defs, rate_gain_scale, vehicle_defaults
