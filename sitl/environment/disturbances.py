@@ -79,16 +79,12 @@ class PaperDisturbance:
         return v
 
     def ned_frd(self, t: float) -> tuple[float, float, float, float, float, float]:
-        """(δa NED [N], δb FRD [N·m]) at t: ENU→NED swaps x/y and negates z; FLU→FRD negates y, z."""
+        """(δa NED [N], δb FRD [N·m]) at t: ``enu_flu`` through the frame maps of
+        ``mavlink_defs.frames`` (ENU→NED swaps x/y and negates z; FLU→FRD negates y, z), written
+        out on the tuple because the quaternion plant calls this at every RK4 stage."""
         if t == self._t:
             return self._v
-        if not self.enabled:
-            return (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-        tp = t + self._ph
-        s, c = math.sin(tp), math.cos(tp)
-        a = self._sa
-        bx, by, bz = self._sb
+        ax, ay, az, bx, by, bz = self.enu_flu(t)
         self._t = t
-        self._v = v = (a * (0.2 * c + 0.4 * s), a * 0.8 * s, -a * 2.1,
-                bx * (0.4 + 0.3 * math.sin(8.0 * tp)), -by * 0.75, -bz * (1.8 + 0.35 * math.cos(40.0 * tp)))
+        self._v = v = (ay, ax, -az, bx, -by, -bz)
         return v
