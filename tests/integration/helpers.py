@@ -11,7 +11,19 @@ from mavlink_defs.mav import connect, mav
 from mavlink_defs.proc import stop_process
 
 
-class SitlProcess:
+class LinkWaits:
+    """Bounded waits built on a ``wait_for(pred, timeout, what)`` and a ``mav`` of the subclass."""
+
+    def wait_type(self, type_: str, timeout: float = 3.0, pred=lambda m: True):
+        return self.wait_for(lambda m: m.get_type() == type_ and pred(m), timeout, type_)
+
+    def command(self, cmd: int, *params: float, timeout: float = 2.0):
+        p = tuple(params) + (0.0,) * (7 - len(params))
+        self.mav.command_long_send(1, 1, cmd, 0, *p)
+        return self.wait_type("COMMAND_ACK", timeout, lambda m: m.command == cmd)
+
+
+class SitlProcess(LinkWaits):
     """``sitl`` started by its command line, offboard link to a client bound on a free port."""
 
     def __init__(self, *args: str, scenario: str = "delivery", realtime: bool = True) -> None:
@@ -61,14 +73,6 @@ class SitlProcess:
                     return m
             assert self.proc.poll() is None, f"SITL exited while waiting for {what}: {self.err()[-1500:]}"
         raise AssertionError(f"timed out after {timeout} s waiting for {what}")
-
-    def wait_type(self, type_: str, timeout: float = 3.0, pred=lambda m: True):
-        return self.wait_for(lambda m: m.get_type() == type_ and pred(m), timeout, type_)
-
-    def command(self, cmd: int, *params: float, timeout: float = 2.0):
-        p = tuple(params) + (0.0,) * (7 - len(params))
-        self.mav.command_long_send(1, 1, cmd, 0, *p)
-        return self.wait_type("COMMAND_ACK", timeout, lambda m: m.command == cmd)
 
     def heartbeat(self):
         self.mav.heartbeat_send(mav.MAV_TYPE_ONBOARD_CONTROLLER, mav.MAV_AUTOPILOT_INVALID, 0, 0, 0)

@@ -31,7 +31,7 @@ from mavlink_defs.px4_modes import AutoSubMode, MainMode, modes_from_custom
 from sitl.fc.params import load_param_defs
 from sitl.link.messages import CAPABILITY_SET_ACTUATOR_TARGET, HOME_LAT_DEG, HOME_LON_DEG
 from tests.conftest import free_udp_port
-from tests.integration.helpers import SitlProcess
+from tests.integration.helpers import LinkWaits, SitlProcess
 
 pytestmark = pytest.mark.integration
 
@@ -42,7 +42,7 @@ GCS_SYSID, GCS_COMPID = 255, mav.MAV_COMP_ID_MISSIONPLANNER   # as QGroundContro
 
 
 # ---------------------------------------------------------------------------------------- helpers
-class _Link:
+class _Link(LinkWaits):
     """A pymavlink client bound on a free port (the far end of one SITL link), with bounded waits."""
 
     def __init__(self, sysid: int, compid: int) -> None:
@@ -76,14 +76,6 @@ class _Link:
             if time.monotonic() >= deadline:
                 raise AssertionError(f"timed out after {timeout} s waiting for {what}")
             self.backlog = (self.backlog + self.recv(0.05))[-_BACKLOG:]
-
-    def wait_type(self, type_: str, timeout: float = 3.0, pred=lambda m: True):
-        return self.wait_for(lambda m: m.get_type() == type_ and pred(m), timeout, type_)
-
-    def command(self, cmd: int, *params: float, timeout: float = 2.0):
-        p = tuple(params) + (0.0,) * (7 - len(params))
-        self.mav.command_long_send(1, 1, cmd, 0, *p)
-        return self.wait_type("COMMAND_ACK", timeout, lambda m: m.command == cmd)
 
     def close(self) -> None:
         self.conn.close()
