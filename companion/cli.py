@@ -92,7 +92,6 @@ def _write_json_atomic(path: str, data: dict) -> None:
 def _fly(args) -> int:
     from companion.errors import CompanionError
     from companion.flight import FlightOptions, fly
-    from companion.metrics import format_table
     from mavlink_defs.config import ConfigError
 
     log_path = None if args.log_path is None else ("" if args.log_path.lower() == "none" else args.log_path)
@@ -122,9 +121,7 @@ def _fly(args) -> int:
     print(f"{res.scenario} / {res.controller} / {res.mode}: "
           f"{'completed' if res.completed else 'NOT completed'}, {res.sim_s:.1f} s flown in {res.wall_s:.1f} s "
           f"(×{res.sim_s / max(res.wall_s, 1e-9):.1f} real time)")
-    print(f"errors over the {'spiral phase' if res.extra.get('phase_metrics') == 'spiral' else 'whole flight'} "
-          f"(m, rad); 'win mae' over the steady window {res.extra['steady_window_s']} s")
-    print(format_table(res.table))
+    print(res.metrics_text())
     imp = res.extra.get("impairment")
     if imp:
         print(f"link impaired ({imp['spec']}): {imp.get('a_to_b', 0)} datagrams SITL→companion, "

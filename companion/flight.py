@@ -18,6 +18,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -38,7 +39,9 @@ SAMPLE_SCHEMA = {"type": "object", "properties": {
     "t": {"type": "number"}, "phase": {"type": "string"},
     "p": {"type": "array", "items": {"type": "number"}}, "p_d": {"type": "array", "items": {"type": "number"}},
     "euler": {"type": "array", "items": {"type": "number"}},
-    "euler_d": {"type": "array", "items": {"type": "number"}},
+    "euler_d": {"type": "array", "items": {"type": "number"}, "description": "raw eq. 50 command [rad]"},
+    "euler_cmd": {"type": "array", "items": {"type": "number"},
+                  "description": "attitude command the attitude loop tracks [rad] (filtered in actuator mode)"},
     "u": {"type": "array", "items": {"type": "number"}}},
     "required": ["t", "phase", "p", "p_d", "euler", "euler_d", "u"]}
 EVENT_SCHEMA = {"type": "object", "properties": {"event": {"type": "string"}}, "required": ["event"]}
@@ -67,6 +70,7 @@ PRESTREAM_S = 0.5          # s of FC time of setpoints before arming/OFFBOARD (P
 LAND_TIMEOUT_S = 60.0      # s of FC time for landing + auto-disarm
 SITL_START_TIMEOUT_S = 15.0
 MAX_TRACKING_ERROR_M = 1.0   # m: above this (over the metrics phase) a flight did not fly its trajectory
+TRUTH_TAIL_S = 0.05        # s of FC time flown on after the last step, so the SITL's truth (50 Hz) spans it
 # Streams a companion that reads ODOMETRY does not need on its link; turned off as a MAVROS or
 # MAVSDK user trims an onboard link, so the link carries what the control loop uses.
 QUIET_STREAMS = (mav.MAVLINK_MSG_ID_ATTITUDE, mav.MAVLINK_MSG_ID_ATTITUDE_QUATERNION,
@@ -91,6 +95,7 @@ class FlightOptions:
     pump: object = None                  # in-process: called instead of blocking (advances the SITL)
     impair: str | None = None            # link impairment spec (mavlink_defs.impair) between the bundled SITL and us
     signing_key: bytes | None = None     # MAVLink 2 signing on both sides (the bundled SITL gets it by environment)
+    truth: Callable[[], Iterable[tuple[int, dict]]] | None = None   # in-process: the SITL's /sitl/truth records
 
 
 @dataclass
@@ -102,16 +107,39 @@ class FlightResult:
     sim_s: float
     wall_s: float
     log: str | None
-    metrics: dict
-    steady: dict
+    metrics: dict                       # = truth when available, else estimate (per axis)
+    steady: dict                        # the primary source over the steady window; {} when not covered
     extra: dict = field(default_factory=dict)
+    metrics_source: str = "estimate"    # the contract (companion.flight_metrics): "truth" | "estimate"
+    truth: dict | None = None
+    truth_settled: dict | None = None
+    settled_from_s: float | None = None
+    estimate: dict = field(default_factory=dict)
+    estimate_settled: dict | None = None
+    attitude_raw: dict = field(default_factory=dict)
 
     def to_json(self) -> dict:
         d = {"scenario": self.scenario, "controller": self.controller, "mode": self.mode,
              "completed": self.completed, "sim_s": self.sim_s, "wall_s": self.wall_s,
              "log": self.log, "metrics": self.metrics, "steady": self.steady}
+        from companion.flight_metrics import CONTRACT_KEYS
+        d.update({k: getattr(self, k) for k in CONTRACT_KEYS})
         d.update(self.extra)
         return d
+
+    def metrics_text(self) -> str:
+        """The per-axis table (truth, estimate beside it) and the steady-window line, as printed by ``fly``."""
+        from companion.flight_metrics import CONTRACT_KEYS, format_sources
+        ph = "spiral phase" if self.extra.get("phase_metrics") == "spiral" else "whole flight"
+        w = self.extra.get("steady_window_s")
+        if self.steady:
+            win = f"steady window {w} s: {self.metrics_source} MAE " + ", ".join(
+                f"{a} {self.steady[a]['mae']:.4f}" for a in ("x", "y", "z", "roll", "pitch", "yaw"))
+        else:
+            win = f"steady window {w} s: {self.extra.get('steady_window_note', 'not covered')}"
+        lines = [f"errors over the {ph} (m, rad)", format_sources({k: getattr(self, k) for k in CONTRACT_KEYS}), win]
+        lines += [f"note: {n}" for n in self.extra.get("metrics_notes", [])]
+        return "\n".join(lines)
 
 
 def default_log_path(scenario: str, controller: str, logs_dir: str | Path = "logs") -> Path:
@@ -203,9 +231,60 @@ def _jsonable(d: dict) -> dict:
     return {k: (v.tolist() if hasattr(v, "tolist") else v) for k, v in d.items()}
 
 
+def _read_truth(opts: FlightOptions, sitl_log: str | None):
+    """(TruthSeries or None, note): the in-process SITL's truth records, or the bundled SITL's file."""
+    from companion.truth import read_truth, truth_from_records
+    if opts.truth is not None:
+        return truth_from_records(opts.truth()), None
+    if sitl_log is None:
+        return None, None            # a foreign autopilot (--connect): no truth exists
+    try:
+        return read_truth(sitl_log), None
+    except Exception as e:  # noqa: BLE001 - a SITL killed mid-flight leaves a file mcap cannot read
+        return None, f"the SITL's recording could not be read ({type(e).__name__}: {e})"
+
+
+def _result_metrics(samples: list, mode: str, truth_note, window_s: tuple[float, float]):
+    """(FlightMetrics, metrics, steady, extra, contract kwargs) of a flight's samples (DESIGN §8).
+
+    The primary source is the SITL's truth when ``truth_note[0]`` covers the flight, else the
+    FC's estimate; attitude errors are against the command the attitude loop tracks.
+    """
+    from companion.flight_metrics import CONTRACT_KEYS, evaluate, metrics_phase, series_from_samples
+    from companion.metrics import AXES, compute_metrics
+    truth, note = truth_note
+    s = series_from_samples(samples, mode)
+    sel, phase_name = metrics_phase(s.phase)
+    src = evaluate(s, truth, sel)
+    extra: dict = {"metrics_notes": ([note] if note else []) + src.notes}
+    window = window_s
+    if phase_name == "spiral":   # a mission: the spiral phase's metrics, its window counted from the spiral start
+        t_sp = s.t[sel][0]
+        window = (t_sp + window[0], t_sp + window[1])
+        extra["whole_flight"] = compute_metrics(s.t, src.p, s.p_d, src.euler, s.euler_cmd).to_json()
+    m = compute_metrics(s.t[sel], src.p[sel], s.p_d[sel], src.euler[sel], s.euler_cmd[sel], u=s.u[sel],
+                        window=window)
+    mj = m.to_json()
+    steady = mj.pop("window")
+    extra["steady_window_s"] = steady.pop("range_s")
+    if not steady.pop("covered"):
+        from companion.metrics import WindowNotCovered, check_window
+        try:
+            check_window(s.t[sel], window)
+        except WindowNotCovered as e:
+            extra["steady_window_note"] = str(e)
+        steady = {}
+    # "metrics" and "steady" hold the per-axis errors only (issue 3's shape); the rest goes beside
+    extra["details"] = {k: v for k, v in mj.items() if k not in AXES}
+    extra["phase_metrics"] = phase_name
+    extra["max_position_error_m"] = float(np.linalg.norm(src.p[sel] - s.p_d[sel], axis=1).max())
+    contract = {k: src.contract[k] for k in CONTRACT_KEYS}
+    return m, {a: mj[a] for a in AXES}, steady, extra, contract
+
+
 def fly(opts: FlightOptions) -> FlightResult:
     """Fly one flight; raises ``CompanionError`` (or ``ConfigError``) with a one-line reason."""
-    from companion.metrics import compute_metrics
+    from companion.flight_metrics import tracked_attitude
 
     scenario = opts.scenario if isinstance(opts.scenario, Scenario) else load_scenario(opts.scenario)
     loop = build_loop(scenario, opts.controller, opts.mode, opts.duration, opts.gains)
@@ -221,7 +300,9 @@ def fly(opts: FlightOptions) -> FlightResult:
         log_path = opts.log_path
     tmpdir = tempfile.mkdtemp(prefix="companion-")
     own_log = os.path.join(tmpdir, "companion.mcap") if (log_path and opts.connect is None) else log_path
-    sitl_log = os.path.join(tmpdir, "sitl.mcap") if (log_path and opts.connect is None) else None
+    # the bundled SITL always records (its truth channel is where the metrics come from); the file
+    # is merged into the flight's recording, or deleted with tmpdir when there is none (--log none)
+    sitl_log = os.path.join(tmpdir, "sitl.mcap") if opts.connect is None else None
     meta = {"recording": {"role": "companion"},
             "flight": {"scenario": scenario.name, "scenario_path": str(scenario.path),
                        "scenario_sha256": scenario.sha256, "controller": ctrl_name, "mode": mode,
@@ -252,6 +333,7 @@ def fly(opts: FlightOptions) -> FlightResult:
     step_times: list[float] = []
     completed = False
     t_fc = 0.0
+    truth = (None, None)
     try:
         client = MavlinkClient(url, tap=recording.tap if recording.rec is not None else None, spin_s=opts.spin_s,
                                pump=opts.pump, signing_key=opts.signing_key)
@@ -337,7 +419,7 @@ def fly(opts: FlightOptions) -> FlightResult:
                 elif phase == "end":
                     if pc is not None and client.take_result(pc) is not None:
                         pc = None
-                    if pc is None and (not loop.lands_at_end or not armed):
+                    if pc is None and (not loop.lands_at_end or not armed) and state.t - t_end >= TRUTH_TAIL_S:
                         completed = True
                         phase = "done"
                         client.send(neutral_setpoint(mode, limits, t_us, state))
@@ -368,6 +450,7 @@ def fly(opts: FlightOptions) -> FlightResult:
                              {"t": smp.t, "phase": smp.phase, "p": smp.state.p.tolist(),
                               "p_d": smp.ref.p.tolist(), "euler": smp.state.euler.tolist(),
                               "euler_d": list(smp.internals.get("euler_d", (0.0, 0.0, smp.ref.yaw))),
+                              "euler_cmd": tracked_attitude(mode, smp.command, smp.internals).tolist(),
                               "u": command_vector(smp.command).tolist()}, recording.t_ns)
                     rec.pose_in_frame("/companion/reference", recording.t_ns, "world", smp.ref.p,
                                       (1.0, 0.0, 0.0, 0.0))
@@ -406,6 +489,8 @@ def fly(opts: FlightOptions) -> FlightResult:
             sitl.stop()
         proxy_counts = proxy.stop() if proxy is not None else None
         recording.close()
+        if samples:
+            truth = _read_truth(opts, sitl_log)
         final_log = None
         if client is None or client.autopilot_hb is None:
             log_path = None      # no autopilot ever answered: nothing was flown, nothing is written
@@ -421,34 +506,9 @@ def fly(opts: FlightOptions) -> FlightResult:
                 final_log = log_path
         shutil.rmtree(tmpdir, ignore_errors=True)
 
-    arr = {"t": np.array([s_.t for s_ in samples]), "p": np.array([s_.state.p for s_ in samples]),
-           "p_d": np.array([s_.ref.p for s_ in samples]), "euler": np.array([s_.state.euler for s_ in samples]),
-           "euler_d": np.array([np.asarray(s_.internals.get("euler_d", (0.0, 0.0, s_.ref.yaw))) for s_ in samples]),
-           "u": np.array([command_vector(s_.command) for s_ in samples])}
-    samples_list = samples
-    samples = {"phase": [s_.phase for s_ in samples]}
-    if not len(arr["t"]):
+    if not samples:
         raise CompanionError("the flight ended before any controller step")
-    window = scenario.run.steady_window_s
-    phases = np.asarray(samples["phase"])
-    extra: dict = {}
-    sel = np.ones(len(arr["t"]), dtype=bool)
-    if "spiral" in set(samples["phase"]) and "takeoff" in set(samples["phase"]):
-        # a mission: the metrics are the spiral phase's, its window counted from the spiral start
-        sel = phases == "spiral"
-        t_sp = arr["t"][sel][0]
-        window = (t_sp + window[0], t_sp + window[1])
-        extra["whole_flight"] = compute_metrics(arr["t"], arr["p"], arr["p_d"], arr["euler"],
-                                                arr["euler_d"]).to_json()
-    m = compute_metrics(arr["t"][sel], arr["p"][sel], arr["p_d"][sel], arr["euler"][sel],
-                        arr["euler_d"][sel], u=arr["u"][sel], window=window)
-    mj = m.to_json()
-    steady = mj.pop("window")
-    axes = ("x", "y", "z", "roll", "pitch", "yaw")
-    # "metrics" and "steady" hold the per-axis errors only (issue 3's shape); the rest goes beside
-    extra["details"] = {k: v for k, v in mj.items() if k not in axes}
-    extra["steady_window_s"] = steady.pop("range_s")
-    mj = {a: mj[a] for a in axes}
+    table, mj, steady, extra, contract = _result_metrics(samples, mode, truth, scenario.run.steady_window_s)
     if step_times:
         st = np.asarray(step_times) * 1e6
         extra["controller_step_us"] = {"median": float(np.median(st)), "p99": float(np.percentile(st, 99))}
@@ -461,17 +521,14 @@ def fly(opts: FlightOptions) -> FlightResult:
         extra["signing"] = True
     if fly_wall:
         extra["fly_wall_s"], extra["fly_sim_s"] = fly_wall, fly_sim   # the controller phase alone
-    extra["phase_metrics"] = "spiral" if "whole_flight" in extra else "whole"
     # "completed" means the sequence finished *and* the vehicle flew the trajectory
-    e3 = np.linalg.norm(arr["p"][sel] - arr["p_d"][sel], axis=1)
-    extra["max_position_error_m"] = float(e3.max())
-    if completed and e3.max() > MAX_TRACKING_ERROR_M:
+    if completed and extra["max_position_error_m"] > MAX_TRACKING_ERROR_M:
         completed = False
-        extra["reason"] = (f"position error reached {e3.max():.2f} m (> {MAX_TRACKING_ERROR_M:g} m): "
-                           "the trajectory was not flown")
+        extra["reason"] = (f"position error reached {extra['max_position_error_m']:.2f} m "
+                           f"(> {MAX_TRACKING_ERROR_M:g} m): the trajectory was not flown")
     result = FlightResult(scenario=scenario.name, controller=ctrl_name, mode=mode, completed=completed,
                           sim_s=float(t_fc), wall_s=float(time.monotonic() - wall0), log=final_log,
-                          metrics=mj, steady=steady, extra=extra)
-    result.table = m
-    result.samples = samples_list     # the per-step samples (not in the JSON)
+                          metrics=mj, steady=steady, extra=extra, **contract)
+    result.table = table
+    result.samples = samples          # the per-step samples (not in the JSON)
     return result

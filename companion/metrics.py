@@ -16,11 +16,27 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-__all__ = ["AXES", "AxisStats", "FlightMetrics", "compute_metrics", "axis_stats", "settling_time",
-           "overshoot", "format_table", "PAPER_TABLE3"]
+__all__ = [
+    "AXES",
+    "PAPER_TABLE3",
+    "SETTLE_HOLD_S",
+    "AxisStats",
+    "FlightMetrics",
+    "WindowNotCovered",
+    "axis_stats",
+    "check_window",
+    "compute_metrics",
+    "error_axes",
+    "first_settling",
+    "format_table",
+    "overshoot",
+    "settling_time",
+    "tracking_errors",
+]
 
 AXES = ("x", "y", "z", "roll", "pitch", "yaw")
 BANDS = (0.02, 0.02, 0.02, 0.01, 0.01, 0.01)   # m, m, m, rad, rad, rad (DESIGN §8)
+SETTLE_HOLD_S = 1.0   # s: "settled" = every position axis inside its BANDS band for this long
 
 # Table 3 of the paper (mean tracking error), rows relabelled per DESIGN §6 ("μ" is yaw).
 PAPER_TABLE3 = {
@@ -50,6 +66,60 @@ def axis_stats(e: ArrayLike) -> AxisStats:
         return AxisStats(nan, nan, nan, nan)
     return AxisStats(mae=float(np.mean(np.abs(e))), rmse=float(np.sqrt(np.mean(e * e))),
                      max=float(np.max(np.abs(e))), mean=float(np.mean(e)))
+
+
+class WindowNotCovered(ValueError):
+    """A metrics window that the flight's samples do not span."""
+
+
+def check_window(t: ArrayLike, window: tuple[float, float]) -> None:
+    """Raise ``WindowNotCovered`` (one line) unless the samples ``t`` [s] span ``window`` [s].
+
+    Spanning allows one sample period of slack at either end (the last sample of a 30 s phase
+    sampled at h is at 30 − h); an empty or reversed window is not covered either.
+    """
+    t = np.asarray(t, dtype=float)
+    w0, w1 = float(window[0]), float(window[1])
+    tol = 1.5 * float(np.median(np.diff(t))) if t.size > 1 else 0.0
+    if t.size < 2 or not w0 < w1 or w0 < t[0] - tol or w1 > t[-1] + tol:
+        have = f"[{t[0]:.2f}, {t[-1]:.2f}] s" if t.size else "no samples"
+        raise WindowNotCovered(f"window [{w0:g}, {w1:g}] s is not covered by the flight's {have}")
+
+
+def tracking_errors(p: ArrayLike, p_d: ArrayLike, euler: ArrayLike, euler_d: ArrayLike) -> np.ndarray:
+    """(n, 6) actual − desired: x, y, z [m] and roll, pitch, yaw [rad] (yaw wrapped to [−π, π))."""
+    e = np.concatenate([np.asarray(p, float).reshape(-1, 3) - np.asarray(p_d, float).reshape(-1, 3),
+                        np.asarray(euler, float).reshape(-1, 3) - np.asarray(euler_d, float).reshape(-1, 3)],
+                       axis=1)
+    e[:, 5] = (e[:, 5] + np.pi) % (2 * np.pi) - np.pi
+    return e
+
+
+def error_axes(e: ArrayLike, axes: tuple[str, ...] = AXES) -> dict[str, dict[str, float | None]]:
+    """{axis: {rmse, mae, max, mean}} of error columns ``e`` (n, len(axes)); NaN → None."""
+    e = np.asarray(e, dtype=float).reshape(-1, len(axes))
+    out = {}
+    for i, a in enumerate(axes):
+        st = axis_stats(e[:, i]).to_json()
+        out[a] = {k: (v if np.isfinite(v) else None) for k, v in
+                  (("rmse", st["rmse"]), ("mae", st["mae"]), ("max", st["max"]), ("mean", st["mean"]))}
+    return out
+
+
+def first_settling(t: ArrayLike, e_p: ArrayLike, band: float = BANDS[0], hold_s: float = SETTLE_HOLD_S) -> float:
+    """First time [s] from which every position error axis stays within ``band`` [m] for ``hold_s``.
+
+    ``e_p`` (n, 3) [m] sampled at ``t`` (n,) [s]. The hold must lie inside the samples (a flight
+    ending before ``t + hold_s`` has not shown it settled then). NaN if it never settles.
+    """
+    t = np.asarray(t, dtype=float)
+    inside = np.all(np.abs(np.asarray(e_p, float).reshape(-1, 3)) <= band, axis=1)
+    n = t.size
+    idx = np.where(~inside, np.arange(n), n)
+    next_out = np.minimum.accumulate(idx[::-1])[::-1]          # first outside sample at or after i
+    t_out = np.where(next_out < n, t[np.minimum(next_out, n - 1)], np.inf)
+    ok = inside & (t_out > t + hold_s) & (t[-1] >= t + hold_s) if n else inside
+    return float(t[np.argmax(ok)]) if ok.any() else float("nan")
 
 
 def settling_time(t: ArrayLike, e: ArrayLike, band: float) -> float:
@@ -83,6 +153,7 @@ class FlightMetrics:
     pct_saturated: float = float("nan")
     hgdo_rmse: dict[str, float] = field(default_factory=dict)
     n_samples: int = 0
+    window_covered: bool = True
     extras: dict[str, Any] = field(default_factory=dict)
 
     def to_json(self) -> dict[str, Any]:
@@ -92,7 +163,7 @@ class FlightMetrics:
                 return None
             return x
         out: dict[str, Any] = {k: {kk: c(vv) for kk, vv in v.to_json().items()} for k, v in self.axes.items()}
-        out["window"] = {"range_s": list(self.window),
+        out["window"] = {"range_s": list(self.window), "covered": self.window_covered,
                          **{k: {kk: c(vv) for kk, vv in v.to_json().items()} for k, v in self.window_axes.items()}}
         out["settling_time_s"] = {k: c(v) for k, v in self.settling_time.items()}
         out["overshoot"] = {k: c(v) for k, v in self.overshoot.items()}
@@ -111,7 +182,7 @@ class FlightMetrics:
 def compute_metrics(t: ArrayLike, p: ArrayLike, p_d: ArrayLike, euler: ArrayLike, euler_d: ArrayLike, *,
                     u: ArrayLike | None = None, saturated: ArrayLike | None = None,
                     d_hat: dict[str, ArrayLike] | None = None, d_true: dict[str, ArrayLike] | None = None,
-                    window: tuple[float, float] | None = None) -> FlightMetrics:
+                    window: tuple[float, float] | None = None, require_window: bool = False) -> FlightMetrics:
     """Metrics of a flight sampled at times ``t`` (n,).
 
     Parameters
@@ -129,16 +200,25 @@ def compute_metrics(t: ArrayLike, p: ArrayLike, p_d: ArrayLike, euler: ArrayLike
     d_hat, d_true : dict of array_like, optional
         {"d1": (n, 3), "d2": (n, 3)} HGDO estimates and the true disturbances, same units.
     window : (float, float), optional
-        [start, end] [s] of the steady window; the whole run if None.
+        [start, end] [s] of the steady window; the whole run if None. A window the samples do
+        not span (``check_window``) gets NaN statistics and ``window_covered`` False.
+    require_window : bool
+        Raise ``WindowNotCovered`` instead for a window the samples do not span.
     """
     t = np.asarray(t, dtype=float)
-    e = np.concatenate([np.asarray(p, float) - np.asarray(p_d, float),
-                        np.asarray(euler, float) - np.asarray(euler_d, float)], axis=1)
-    e[:, 5] = (e[:, 5] + np.pi) % (2 * np.pi) - np.pi
+    e = tracking_errors(p, p_d, euler, euler_d)
     win = (float(t[0]), float(t[-1])) if window is None else (float(window[0]), float(window[1]))
     sel = (t >= win[0]) & (t <= win[1])
+    covered = True
+    if window is not None:
+        try:
+            check_window(t, win)
+        except WindowNotCovered:
+            if require_window:
+                raise
+            covered = False      # reported as not covered (NaN stats), never a one-sample statistic
     axes = {a: axis_stats(e[:, i]) for i, a in enumerate(AXES)}
-    waxes = {a: axis_stats(e[sel, i]) for i, a in enumerate(AXES)}
+    waxes = {a: axis_stats(e[sel, i] if covered else ()) for i, a in enumerate(AXES)}
     st = {a: settling_time(t, e[:, i], BANDS[i]) for i, a in enumerate(AXES)}
     ov = {a: overshoot(e[:, i]) for i, a in enumerate(AXES)}
     effort = tv = pct = float("nan")
@@ -154,10 +234,10 @@ def compute_metrics(t: ArrayLike, p: ArrayLike, p_d: ArrayLike, euler: ArrayLike
         for k in d_hat:
             if k in d_true:
                 dd = np.asarray(d_hat[k], float) - np.asarray(d_true[k], float)
-                hr[k] = float(np.sqrt(np.mean(dd[sel] ** 2)))
+                hr[k] = float(np.sqrt(np.mean(dd[sel] ** 2))) if covered and sel.any() else float("nan")
     return FlightMetrics(axes=axes, window_axes=waxes, window=win, settling_time=st, overshoot=ov,
                          effort=effort, total_variation=tv, pct_saturated=pct, hgdo_rmse=hr,
-                         n_samples=int(t.size))
+                         n_samples=int(t.size), window_covered=covered)
 
 
 def format_table(metrics: FlightMetrics | dict[str, FlightMetrics], paper: dict | None = None) -> str:

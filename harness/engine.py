@@ -7,6 +7,10 @@ generator (``Runner.steps``) one step instead. MAVLink bytes pass between them a
 so an in-process run and the same run over UDP in lockstep are identical by construction
 (``tests/integration/test_engines.py`` checks it) — without ports, subprocesses, interpreter
 start-up or process wake-ups.
+
+Truth: the runner records ``/sitl/truth`` into ``_TruthTap`` (a recorder that keeps only those
+records, in memory), and ``fly`` computes its truth metrics from them exactly as it does from the
+bundled SITL's recording over UDP, so both engines report identical numbers for the same seed.
 """
 
 from __future__ import annotations
@@ -14,11 +18,30 @@ from __future__ import annotations
 import itertools
 import os
 
+from companion.truth import TRUTH_TOPIC
 from mavlink_defs.scenario import Scenario, load_scenario
 
 __all__ = ["fly_in_process"]
 
 _counter = itertools.count()
+
+
+class _TruthTap:
+    """Stands in for the SITL runner's recorder: keeps ``/sitl/truth`` records, drops the rest.
+
+    The runner calls ``json(topic, schema_name, schema, data, log_time_ns)`` for its truth; every
+    other recorder call (transforms, logs, metadata, close) is accepted and ignored.
+    """
+
+    def __init__(self) -> None:
+        self.records: list[tuple[int, dict]] = []
+
+    def json(self, topic: str, schema_name: str, schema: dict, data: dict, log_time_ns: int) -> None:
+        if topic == TRUTH_TOPIC:
+            self.records.append((int(log_time_ns), data))
+
+    def __getattr__(self, name: str):
+        return lambda *args, **kwargs: None
 
 
 def fly_in_process(scenario: "str | Scenario", controller: str | None = None, mode: str | None = None, *,
@@ -34,6 +57,8 @@ def fly_in_process(scenario: "str | Scenario", controller: str | None = None, mo
     name = f"engine-{os.getpid()}-{next(_counter)}"
     runner = Runner(sc, [LinkSpec(f"mem:{name}:a", "offboard", dict(ONBOARD_RATES_HZ))],
                     RunnerOptions(lockstep=True, seed=seed, spin_s=0.0))
+    tap = _TruthTap()
+    runner.recorder = tap          # set after construction: no raw-frame tap, truth records only
     steps = runner.steps()
 
     def pump() -> None:
@@ -42,7 +67,8 @@ def fly_in_process(scenario: "str | Scenario", controller: str | None = None, mo
     try:
         return fly(FlightOptions(scenario=sc, controller=controller, mode=mode, duration=duration,
                                  connect=f"mem:{name}:b", lockstep=True, seed=seed, log_path=log_path,
-                                 progress=False, gains=gains, spin_s=0.0, pump=pump))
+                                 progress=False, gains=gains, spin_s=0.0, pump=pump,
+                                 truth=lambda: tap.records))
     finally:
         steps.close()
         runner.close()

@@ -1,0 +1,175 @@
+"""Flight-result metrics by source: truth and the FC estimate, side by side (DESIGN §8).
+
+The shared result contract (``FlightResult.to_json()``, ``companion report --json``): per axis
+x, y, z [m] and roll, pitch, yaw [rad] ``{"rmse", "mae", "max", "mean"}`` over the metrics
+phase (the spiral on missions, else the run), under the keys
+
+- ``metrics_source``: "truth" when the SITL's true state was available, else "estimate";
+- ``truth`` / ``estimate``: true state / the FC's estimate (what the companion saw) against the
+  reference; attitude against the command the attitude loop tracks (``tracked_attitude``);
+- ``truth_settled`` / ``estimate_settled``: the same from ``settled_from_s`` on, the first
+  settling: the first time every position axis of the primary source's error stays inside its
+  DESIGN §8 band (2 cm) for ``SETTLE_HOLD_S`` (1 s) — None if it never settles in the phase;
+- ``attitude_raw``: the primary source's attitude against the raw (unfiltered eq. 50) command.
+
+Times are flight time [s] (since the controller took over), the clock of ``steady_window_s``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from companion.metrics import AXES, error_axes, first_settling, tracking_errors
+from companion.truth import TruthNotCovered, TruthSeries
+
+__all__ = [
+    "CONTRACT_KEYS",
+    "Sourced",
+    "StepSeries",
+    "evaluate",
+    "format_sources",
+    "metrics_phase",
+    "series_from_samples",
+    "tracked_attitude",
+]
+
+CONTRACT_KEYS = ("metrics_source", "truth", "truth_settled", "settled_from_s", "estimate", "estimate_settled",
+                 "attitude_raw")
+
+
+@dataclass(frozen=True)
+class StepSeries:
+    """Per controller step: flight time ``t`` [s], FC time ``t_us`` [µs], ``phase``, reference
+    ``p_d`` ENU [m], estimate ``p_est`` [m] / ``euler_est`` [rad], tracked and raw attitude
+    commands ``euler_cmd`` / ``euler_raw`` [rad], applied command ``u`` (n, 4)."""
+    t: NDArray
+    t_us: NDArray
+    phase: NDArray
+    p_d: NDArray
+    p_est: NDArray
+    euler_est: NDArray
+    euler_cmd: NDArray
+    euler_raw: NDArray
+    u: NDArray
+
+
+def tracked_attitude(mode: str, command, internals: dict) -> NDArray:
+    """(roll, pitch, yaw) [rad] the attitude loop tracks.
+
+    Actuator mode: the companion's own attitude law tracks the command filter's output
+    (``euler_d_filt``); attitude mode: the FC's attitude loop is given the setpoint quaternion.
+    """
+    if mode == "attitude" and getattr(command, "q_d", None) is not None:
+        from mavlink_defs.frames import euler_from_quat
+        return euler_from_quat(command.q_d)
+    return np.asarray(internals.get("euler_d_filt", internals.get("euler_d")), dtype=float)
+
+
+def raw_attitude(internals: dict, ref_yaw: float) -> NDArray:
+    """The raw eq. 50 command (roll, pitch, yaw) [rad] a step logged."""
+    return np.asarray(internals.get("euler_d", (0.0, 0.0, ref_yaw)), dtype=float)
+
+
+def series_from_samples(samples: list, mode: str) -> StepSeries:
+    """StepSeries from ``companion.control_loop.Sample`` objects."""
+    from companion.control_loop import command_vector
+
+    def arr(f, width):
+        return np.array([f(s) for s in samples], dtype=float).reshape(-1, width)
+    return StepSeries(
+        t=np.array([s.t for s in samples], dtype=float),
+        t_us=np.array([round(s.state.t * 1e6) for s in samples], dtype=np.int64),
+        phase=np.array([s.phase for s in samples]),
+        p_d=arr(lambda s: s.ref.p, 3), p_est=arr(lambda s: s.state.p, 3), euler_est=arr(lambda s: s.state.euler, 3),
+        euler_cmd=arr(lambda s: tracked_attitude(mode, s.command, s.internals), 3),
+        euler_raw=arr(lambda s: raw_attitude(s.internals, s.ref.yaw), 3),
+        u=arr(lambda s: command_vector(s.command), 4))
+
+
+def metrics_phase(phase: NDArray) -> tuple[NDArray, str]:
+    """(mask, name) of the metrics phase: the spiral on missions (they take off first), else all."""
+    ph = set(phase.tolist())
+    if "spiral" in ph and "takeoff" in ph:
+        return phase == "spiral", "spiral"
+    return np.ones(len(phase), dtype=bool), "whole"
+
+
+@dataclass(frozen=True)
+class Sourced:
+    """The primary source's state at every step and the contract dict over the metrics phase."""
+    source: str
+    p: NDArray                # (n, 3) ENU [m] truth (or estimate)
+    euler: NDArray            # (n, 3) [rad]
+    contract: dict
+    notes: list[str] = field(default_factory=list)
+
+
+def _stats(t, e, settled_from):
+    whole = error_axes(e)
+    settled = None if settled_from is None else error_axes(e[t >= settled_from])
+    return whole, settled
+
+
+def evaluate(s: StepSeries, truth: TruthSeries | None, sel: NDArray) -> Sourced:
+    """Truth (when given and covering the steps) and estimate metrics over the steps ``sel``."""
+    notes: list[str] = []
+    p_true = eu_true = None
+    if truth is not None:
+        try:
+            p_true, eu_true = truth.at(s.t_us)
+        except TruthNotCovered as e:
+            notes.append(f"truth not used: {e}")
+    source = "truth" if p_true is not None else "estimate"
+    p, eu = (p_true, eu_true) if p_true is not None else (s.p_est, s.euler_est)
+    t = s.t[sel]
+    e_prim = tracking_errors(p[sel], s.p_d[sel], eu[sel], s.euler_cmd[sel])
+    ts = first_settling(t, e_prim[:, :3]) if t.size else float("nan")
+    settled_from = float(ts) if np.isfinite(ts) else None
+    e_est = tracking_errors(s.p_est[sel], s.p_d[sel], s.euler_est[sel], s.euler_cmd[sel])
+    est, est_settled = _stats(t, e_est, settled_from)
+    c: dict = {"metrics_source": source, "truth": None, "truth_settled": None, "settled_from_s": settled_from,
+               "estimate": est, "estimate_settled": est_settled}
+    if p_true is not None:
+        c["truth"], c["truth_settled"] = _stats(t, e_prim, settled_from)
+    raw = tracking_errors(p[sel], s.p_d[sel], eu[sel], s.euler_raw[sel])[:, 3:]
+    c["attitude_raw"] = error_axes(raw, AXES[3:])
+    return Sourced(source=source, p=p, euler=eu, contract=c, notes=notes)
+
+
+def _cell(d: dict | None, axis: str, key: str) -> str:
+    v = None if d is None else d.get(axis, {}).get(key)
+    return f"{v:9.4f}" if v is not None else f"{'—':>9}"
+
+
+def format_sources(c: dict) -> str:
+    """Text table of a contract dict: primary (truth) RMSE/MAE/max, settled RMSE, estimate, raw command."""
+    prim = c.get(c["metrics_source"]) or c.get("estimate")
+    sett = c.get(f"{c['metrics_source']}_settled")
+    lab = c["metrics_source"]
+    sf = c.get("settled_from_s")
+    head = ("errors against the SITL's true state ('truth'); 'est' = the FC estimate the companion flew on"
+            if lab == "truth" else "errors against the FC estimate (no truth available)")
+    sett_txt = (f"'settled' from t = {sf:.2f} s (first 1 s inside the 2 cm band)" if sf is not None
+                else "never settled (2 cm band for 1 s): no settled statistics")
+    lines = [f"{head}; {sett_txt}; raw-cmd = attitude vs the unfiltered eq. 50 command",
+             (f"{'axis':<6} {lab + ' rmse':>11} {'mae':>9} {'max':>9} {'settled':>9} {'est rmse':>9} "
+              f"{'est mae':>9} {'raw-cmd':>9}")]
+    for a in AXES:
+        unit = "m" if a in ("x", "y", "z") else "rad"
+        raw = _cell(c.get("attitude_raw"), a, "rmse") if unit == "rad" else f"{'':>9}"
+        lines.append(f"{a:<6}   {_cell(prim, a, 'rmse')} {_cell(prim, a, 'mae')} {_cell(prim, a, 'max')} "
+                     f"{_cell(sett, a, 'rmse')} {_cell(c.get('estimate'), a, 'rmse')} "
+                     f"{_cell(c.get('estimate'), a, 'mae')} {raw}  {unit}")
+    r3 = [rmse_3d(c.get(k)) for k in (lab, "estimate")]
+    lines.append(f"3-D position RMSE: {lab} {r3[0]:.4f} m, estimate {r3[1]:.4f} m")
+    return "\n".join(lines)
+
+
+def rmse_3d(axes: dict | None) -> float:
+    """√(rmse_x² + rmse_y² + rmse_z²) [m] of a per-axis dict (NaN when absent)."""
+    if not axes or any(axes.get(a, {}).get("rmse") is None for a in ("x", "y", "z")):
+        return float("nan")
+    return float(np.sqrt(sum(axes[a]["rmse"] ** 2 for a in ("x", "y", "z"))))
