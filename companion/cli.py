@@ -139,11 +139,11 @@ def _fly(args) -> int:
 
 
 def _report(args) -> int:
-    from companion.metrics import format_table
+    from companion.flight_metrics import metrics_text
     from companion.report import report
-    m, js, figs = report(args.file, args.out)
+    sm, js, figs = report(args.file, args.out)
     print(f"{js['scenario']} / {js['controller']} / {js['mode']}: {args.file}")
-    print(format_table(m))
+    print(metrics_text(sm.contract, sm.steady, sm.extra))
     for f in figs:
         print(f"figure: {f}")
     if args.json_path:

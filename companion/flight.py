@@ -129,17 +129,8 @@ class FlightResult:
 
     def metrics_text(self) -> str:
         """The per-axis table (truth, estimate beside it) and the steady-window line, as printed by ``fly``."""
-        from companion.flight_metrics import CONTRACT_KEYS, format_sources
-        ph = "spiral phase" if self.extra.get("phase_metrics") == "spiral" else "whole flight"
-        w = self.extra.get("steady_window_s")
-        if self.steady:
-            win = f"steady window {w} s: {self.metrics_source} MAE " + ", ".join(
-                f"{a} {self.steady[a]['mae']:.4f}" for a in ("x", "y", "z", "roll", "pitch", "yaw"))
-        else:
-            win = f"steady window {w} s: {self.extra.get('steady_window_note', 'not covered')}"
-        lines = [f"errors over the {ph} (m, rad)", format_sources({k: getattr(self, k) for k in CONTRACT_KEYS}), win]
-        lines += [f"note: {n}" for n in self.extra.get("metrics_notes", [])]
-        return "\n".join(lines)
+        from companion.flight_metrics import CONTRACT_KEYS, metrics_text
+        return metrics_text({k: getattr(self, k) for k in CONTRACT_KEYS}, self.steady, self.extra)
 
 
 def default_log_path(scenario: str, controller: str, logs_dir: str | Path = "logs") -> Path:
@@ -242,44 +233,6 @@ def _read_truth(opts: FlightOptions, sitl_log: str | None):
         return read_truth(sitl_log), None
     except Exception as e:  # noqa: BLE001 - a SITL killed mid-flight leaves a file mcap cannot read
         return None, f"the SITL's recording could not be read ({type(e).__name__}: {e})"
-
-
-def _result_metrics(samples: list, mode: str, truth_note, window_s: tuple[float, float]):
-    """(FlightMetrics, metrics, steady, extra, contract kwargs) of a flight's samples (DESIGN §8).
-
-    The primary source is the SITL's truth when ``truth_note[0]`` covers the flight, else the
-    FC's estimate; attitude errors are against the command the attitude loop tracks.
-    """
-    from companion.flight_metrics import CONTRACT_KEYS, evaluate, metrics_phase, series_from_samples
-    from companion.metrics import AXES, compute_metrics
-    truth, note = truth_note
-    s = series_from_samples(samples, mode)
-    sel, phase_name = metrics_phase(s.phase)
-    src = evaluate(s, truth, sel)
-    extra: dict = {"metrics_notes": ([note] if note else []) + src.notes}
-    window = window_s
-    if phase_name == "spiral":   # a mission: the spiral phase's metrics, its window counted from the spiral start
-        t_sp = s.t[sel][0]
-        window = (t_sp + window[0], t_sp + window[1])
-        extra["whole_flight"] = compute_metrics(s.t, src.p, s.p_d, src.euler, s.euler_cmd).to_json()
-    m = compute_metrics(s.t[sel], src.p[sel], s.p_d[sel], src.euler[sel], s.euler_cmd[sel], u=s.u[sel],
-                        window=window)
-    mj = m.to_json()
-    steady = mj.pop("window")
-    extra["steady_window_s"] = steady.pop("range_s")
-    if not steady.pop("covered"):
-        from companion.metrics import WindowNotCovered, check_window
-        try:
-            check_window(s.t[sel], window)
-        except WindowNotCovered as e:
-            extra["steady_window_note"] = str(e)
-        steady = {}
-    # "metrics" and "steady" hold the per-axis errors only (issue 3's shape); the rest goes beside
-    extra["details"] = {k: v for k, v in mj.items() if k not in AXES}
-    extra["phase_metrics"] = phase_name
-    extra["max_position_error_m"] = float(np.linalg.norm(src.p[sel] - s.p_d[sel], axis=1).max())
-    contract = {k: src.contract[k] for k in CONTRACT_KEYS}
-    return m, {a: mj[a] for a in AXES}, steady, extra, contract
 
 
 def fly(opts: FlightOptions) -> FlightResult:
@@ -508,7 +461,9 @@ def fly(opts: FlightOptions) -> FlightResult:
 
     if not samples:
         raise CompanionError("the flight ended before any controller step")
-    table, mj, steady, extra, contract = _result_metrics(samples, mode, truth, scenario.run.steady_window_s)
+    from companion.flight_metrics import series_from_samples, summarize
+    sm = summarize(series_from_samples(samples, mode), truth[0], scenario.run.steady_window_s, truth[1])
+    extra = sm.extra
     if step_times:
         st = np.asarray(step_times) * 1e6
         extra["controller_step_us"] = {"median": float(np.median(st)), "p99": float(np.percentile(st, 99))}
@@ -528,7 +483,7 @@ def fly(opts: FlightOptions) -> FlightResult:
                            f"(> {MAX_TRACKING_ERROR_M:g} m): the trajectory was not flown")
     result = FlightResult(scenario=scenario.name, controller=ctrl_name, mode=mode, completed=completed,
                           sim_s=float(t_fc), wall_s=float(time.monotonic() - wall0), log=final_log,
-                          metrics=mj, steady=steady, extra=extra, **contract)
-    result.table = table
+                          metrics=sm.metrics, steady=sm.steady, extra=extra, **sm.contract)
+    result.table = sm.table
     result.samples = samples          # the per-step samples (not in the JSON)
     return result

@@ -22,11 +22,17 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from companion.metrics import AXES, error_axes, first_settling, tracking_errors
+from companion.metrics import (
+    AXES, FlightMetrics, WindowNotCovered, check_window, compute_metrics, error_axes, first_settling,
+    tracking_errors,
+)
 from companion.truth import TruthNotCovered, TruthSeries
 
 __all__ = [
     "CONTRACT_KEYS",
+    "Summary",
+    "metrics_text",
+    "summarize",
     "Sourced",
     "StepSeries",
     "evaluate",
@@ -173,3 +179,59 @@ def rmse_3d(axes: dict | None) -> float:
     if not axes or any(axes.get(a, {}).get("rmse") is None for a in ("x", "y", "z")):
         return float("nan")
     return float(np.sqrt(sum(axes[a]["rmse"] ** 2 for a in ("x", "y", "z"))))
+
+
+@dataclass(frozen=True)
+class Summary:
+    """A flight's metrics: ``table`` (primary source, DESIGN §8 extras), ``metrics`` and ``steady``
+    (per axis, primary source; ``steady`` is {} for a window the flight does not cover), ``extra``
+    (details, whole flight, window, notes) and ``contract`` (the ``CONTRACT_KEYS``)."""
+    table: FlightMetrics
+    metrics: dict
+    steady: dict
+    extra: dict
+    contract: dict
+
+
+def summarize(s: StepSeries, truth: TruthSeries | None, window_s: tuple[float, float],
+              note: str | None = None) -> Summary:
+    """Metrics of a flight's steps; the steady window ``window_s`` [s] counts from the spiral start
+    on missions. Truth is the primary source when it covers the steps, else the estimate."""
+    sel, phase_name = metrics_phase(s.phase)
+    src = evaluate(s, truth, sel)
+    extra: dict = {"metrics_notes": ([note] if note else []) + src.notes}
+    window = window_s
+    if phase_name == "spiral":
+        t_sp = s.t[sel][0]
+        window = (t_sp + window[0], t_sp + window[1])
+        extra["whole_flight"] = compute_metrics(s.t, src.p, s.p_d, src.euler, s.euler_cmd).to_json()
+    m = compute_metrics(s.t[sel], src.p[sel], s.p_d[sel], src.euler[sel], s.euler_cmd[sel], u=s.u[sel],
+                        window=window)
+    mj = m.to_json()
+    steady = mj.pop("window")
+    extra["steady_window_s"] = steady.pop("range_s")
+    if not steady.pop("covered"):
+        try:
+            check_window(s.t[sel], window)
+        except WindowNotCovered as e:
+            extra["steady_window_note"] = str(e)
+        steady = {}
+    # "metrics" and "steady" hold the per-axis errors only (issue 3's shape); the rest goes beside
+    extra["details"] = {k: v for k, v in mj.items() if k not in AXES}
+    extra["phase_metrics"] = phase_name
+    extra["max_position_error_m"] = float(np.linalg.norm(src.p[sel] - s.p_d[sel], axis=1).max())
+    return Summary(table=m, metrics={a: mj[a] for a in AXES}, steady=steady, extra=extra,
+                   contract={k: src.contract[k] for k in CONTRACT_KEYS})
+
+
+def metrics_text(contract: dict, steady: dict, extra: dict) -> str:
+    """What ``companion fly`` and ``companion report`` print: the source table, the steady window, notes."""
+    ph = "spiral phase" if extra.get("phase_metrics") == "spiral" else "whole flight"
+    w = extra.get("steady_window_s")
+    if steady:
+        win = f"steady window {w} s: {contract['metrics_source']} MAE " + ", ".join(
+            f"{a} {steady[a]['mae']:.4f}" for a in AXES)
+    else:
+        win = f"steady window {w} s: {extra.get('steady_window_note', 'not covered')}"
+    lines = [f"errors over the {ph} (m, rad)", format_sources(contract), win]
+    return "\n".join(lines + [f"note: {n}" for n in extra.get("metrics_notes", [])])

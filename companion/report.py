@@ -17,13 +17,20 @@ __all__ = ["load_samples", "report"]
 
 
 def load_samples(path: str | Path) -> dict[str, np.ndarray]:
-    """The per-step samples of a recording (``/companion/sample``) as arrays."""
+    """The per-step samples of a recording (``/companion/sample``) as arrays.
+
+    Keys: t (flight time [s]), t_us (FC time of the state answered [µs], the log time), p, p_d,
+    euler, euler_d (raw eq. 50 command), euler_cmd (the command the attitude loop tracked; the raw
+    one in recordings made before it was recorded), u, phase.
+    """
     from mavlink_defs.recording.reader import iter_json
-    rows = [d for _, _, d in iter_json(path, "/companion/sample")]
+    rows = [(t_ns, d) for t_ns, _, d in iter_json(path, "/companion/sample")]
     if not rows:
         raise CompanionError(f"{path}: no /companion/sample messages (not a companion flight recording)")
-    out = {k: np.array([r[k] for r in rows], dtype=float) for k in ("t", "p", "p_d", "euler", "euler_d", "u")}
-    out["phase"] = np.array([r["phase"] for r in rows])
+    out = {k: np.array([r[k] for _, r in rows], dtype=float) for k in ("t", "p", "p_d", "euler", "euler_d", "u")}
+    out["euler_cmd"] = np.array([r.get("euler_cmd", r["euler_d"]) for _, r in rows], dtype=float)
+    out["t_us"] = np.array([round(t_ns / 1000) for t_ns, _ in rows], dtype=np.int64)
+    out["phase"] = np.array([r["phase"] for _, r in rows])
     return out
 
 
@@ -41,23 +48,29 @@ def _window(path, s):
 
 
 def report(path: str | Path, out_dir: str | Path | None = None) -> tuple[object, dict, list[Path]]:
-    """(FlightMetrics, JSON dict, figure paths) of a recording."""
-    from companion.metrics import compute_metrics
+    """(``flight_metrics.Summary``, JSON dict, figure paths) of a recording.
+
+    Metrics from the recording's truth channel (``/sitl/truth``, present when the bundled SITL
+    flew) with the FC estimate's beside it, as ``companion fly`` reports them; a recording of a
+    foreign autopilot has no truth and reports the estimate (``metrics_source`` "estimate").
+    """
+    from companion.flight_metrics import StepSeries, summarize
+    from companion.truth import read_truth
     s = load_samples(path)
     fl, window = _window(path, s)
-    sel = np.ones(len(s["t"]), dtype=bool)
-    if "takeoff" in set(s["phase"]) and "spiral" in set(s["phase"]):
-        sel = s["phase"] == "spiral"
-        t0 = s["t"][sel][0]
-        window = (t0 + window[0], t0 + window[1])
-    m = compute_metrics(s["t"][sel], s["p"][sel], s["p_d"][sel], s["euler"][sel], s["euler_d"][sel],
-                        u=s["u"][sel], window=window)
+    series = StepSeries(t=s["t"], t_us=s["t_us"], phase=s["phase"], p_d=s["p_d"], p_est=s["p"],
+                        euler_est=s["euler"], euler_cmd=s["euler_cmd"], euler_raw=s["euler_d"], u=s["u"])
+    sm = summarize(series, read_truth(path), window)
     js = {"file": str(path), "scenario": fl.get("scenario"), "controller": fl.get("controller"),
-          "mode": fl.get("mode"), "metrics": m.to_json()}
+          "mode": fl.get("mode"), "metrics": sm.table.to_json(), **sm.contract, "steady": sm.steady,
+          "steady_window_s": sm.extra["steady_window_s"], "phase_metrics": sm.extra["phase_metrics"]}
+    for k in ("steady_window_note", "metrics_notes"):
+        if sm.extra.get(k):
+            js[k] = sm.extra[k]
     figs: list[Path] = []
     if out_dir is not None:
         figs = _figures(path, s, Path(out_dir), f"{fl.get('scenario', '')} / {fl.get('controller', '')}")
-    return m, js, figs
+    return sm, js, figs
 
 
 def _truth_and_estimates(path):
