@@ -2,14 +2,18 @@
 
 The bundled SITL records its true state at ``sitl.runner.TRUTH_RATE_HZ`` (50 Hz), stamped with
 sim time (= FC time, the ``time_usec`` of its state messages). The controller steps at its own
-rate (100–500 Hz), so truth is **linearly interpolated** to each step's FC time: position
-component-wise, attitude by normalised linear quaternion interpolation (nlerp, sign-aligned).
-Every 10th (actuator) or 2nd (attitude) step coincides with a truth sample and gets it exactly.
-Why the interpolation error is negligible: it is bounded by |p̈| h²/8 with h = 20 ms, i.e.
-0.05 mm per m/s² of acceleration (the spiral needs < 0.1 m/s²) and 0.05 mrad per rad/s² of
-angular acceleration — two orders below the cm / 0.01 rad errors measured (the measured figure
-is in ``tests/companion/test_truth.py``). Frames: NED/FRD on the wire and in the truth record,
-ENU/FLU here, converted by ``mavlink_defs.frames`` exactly as the state messages are.
+rate (100–500 Hz), so truth is **interpolated** to each step's FC time, by cubic Hermite
+interpolation between the two neighbouring truth samples using their recorded derivatives:
+position with the true velocity, the attitude quaternion with q̇ = ½ q ⊗ (0, ω) from the true
+body rates (then normalised). A step that coincides with a truth sample (every 10th at 500 Hz)
+gets it exactly. Why the error is negligible: cubic Hermite errs by at most h⁴/384 · |p⁗| with
+h = 20 ms (4·10⁻¹⁰ s⁴ per m/s⁴). Measured against truth recorded at every 1 ms tick: on the
+paper scenario's violent start (roll 0.2 → 0.58 rad in 0.1 s) the per-axis RMSE changes by
+≤ 2·10⁻⁵ and the max by ≤ 4·10⁻⁴ rad (0.06 %), after settling by ≤ 10⁻⁷; on the delivery mission
+by ≤ 4·10⁻⁶ (``tests/integration/test_truth_metrics.py`` checks it). Linear interpolation was off
+by 6 mrad in that transient's max roll error, which is why the recorded derivatives are used.
+Frames: NED/FRD in
+the truth record, ENU/FLU here, converted by ``mavlink_defs.frames`` as the state messages are.
 """
 
 from __future__ import annotations
@@ -22,7 +26,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from companion.errors import CompanionError
-from mavlink_defs.frames import enu_from_ned, euler_from_quat, q_enu_flu_from_ned_frd
+from mavlink_defs.frames import enu_from_ned, euler_from_quat, flu_from_frd, q_enu_flu_from_ned_frd, quat_multiply
 
 __all__ = ["TRUTH_TOPIC", "TruthSeries", "read_truth", "truth_from_records"]
 
@@ -33,12 +37,22 @@ class TruthNotCovered(CompanionError):
     """The truth channel does not span the times asked for."""
 
 
+def _hermite(y0, d0, y1, d1, s, h):
+    """Cubic Hermite between values y0, y1 with derivatives d0, d1 at fraction s (m, 1) of step h [s]."""
+    s2, s3 = s * s, s * s * s
+    return ((2 * s3 - 3 * s2 + 1) * y0 + (s3 - 2 * s2 + s) * h * d0 + (3 * s2 - 2 * s3) * y1
+            + (s3 - s2) * h * d1)
+
+
 @dataclass(frozen=True)
 class TruthSeries:
-    """True state samples: ``t_us`` (n,) FC time [µs], ``p`` (n, 3) ENU [m], ``q`` (n, 4) FLU→ENU."""
+    """True state samples: ``t_us`` (n,) FC time [µs], ``p``/``v`` (n, 3) ENU [m, m/s],
+    ``q`` (n, 4) FLU→ENU and its derivative ``q_dot`` (n, 4) [1/s]."""
     t_us: NDArray
     p: NDArray
+    v: NDArray
     q: NDArray
+    q_dot: NDArray
 
     def at(self, t_us: ArrayLike) -> tuple[NDArray, NDArray]:
         """(position (m, 3) ENU [m], Euler (m, 3) [rad]) interpolated at FC times ``t_us`` [µs].
@@ -52,26 +66,33 @@ class TruthSeries:
             raise TruthNotCovered(f"the truth channel covers {span}, the metrics need "
                                   f"[{tq.min() * 1e-6:.3f}, {tq.max() * 1e-6:.3f}] s")
         i = np.clip(np.searchsorted(self.t_us, tq, side="right") - 1, 0, len(self.t_us) - 2)
+        h = ((self.t_us[i + 1] - self.t_us[i]) * 1e-6)[:, None]
         w = ((tq - self.t_us[i]) / (self.t_us[i + 1] - self.t_us[i]))[:, None]
-        p = (1.0 - w) * self.p[i] + w * self.p[i + 1]
-        q0, q1 = self.q[i], self.q[i + 1]
-        q1 = np.where(np.sum(q0 * q1, axis=1, keepdims=True) < 0.0, -q1, q1)
-        q = (1.0 - w) * q0 + w * q1
+        p = _hermite(self.p[i], self.v[i], self.p[i + 1], self.v[i + 1], w, h)
+        q0 = self.q[i]
+        flip = np.where(np.sum(q0 * self.q[i + 1], axis=1, keepdims=True) < 0.0, -1.0, 1.0)
+        q = _hermite(q0, self.q_dot[i], flip * self.q[i + 1], flip * self.q_dot[i + 1], w, h)
         q /= np.linalg.norm(q, axis=1, keepdims=True)
+        p = np.where(w == 0.0, self.p[i], p)
         q = np.where(w == 0.0, q0, q)           # on a truth sample: that sample, bit for bit
         return p, np.array([euler_from_quat(qq) for qq in q]).reshape(-1, 3)
 
 
 def truth_from_records(records: Iterable[tuple[int, dict]]) -> TruthSeries:
     """TruthSeries from ``(log_time_ns, /sitl/truth dict)`` pairs (NED/FRD → ENU/FLU)."""
-    t, p, q = [], [], []
+    t, p, v, q, qd = [], [], [], [], []
     for t_ns, d in records:
         t.append(round(t_ns / 1000))
         p.append(enu_from_ned(d["p_ned"]))
-        q.append(q_enu_flu_from_ned_frd(d["q"]))
+        v.append(enu_from_ned(d["v_ned"]))
+        qq = q_enu_flu_from_ned_frd(d["q"])
+        q.append(qq)
+        qd.append(0.5 * quat_multiply(qq, (0.0, *flu_from_frd(d["omega_frd"]))))   # q̇ = ½ q ⊗ (0, ω_body)
     order = np.argsort(np.asarray(t, dtype=np.int64), kind="stable")
-    return TruthSeries(t_us=np.asarray(t, dtype=np.int64)[order], p=np.asarray(p, float).reshape(-1, 3)[order],
-                       q=np.asarray(q, float).reshape(-1, 4)[order])
+
+    def a(x, width):
+        return np.asarray(x, float).reshape(-1, width)[order]
+    return TruthSeries(t_us=np.asarray(t, dtype=np.int64)[order], p=a(p, 3), v=a(v, 3), q=a(q, 4), q_dot=a(qd, 4))
 
 
 def read_truth(path: str | Path) -> TruthSeries | None:
