@@ -23,7 +23,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from companion.metrics import (
-    AXES, FlightMetrics, WindowNotCovered, check_window, compute_metrics, error_axes, first_settling,
+    AXES,
+    FlightMetrics,
+    WindowNotCovered,
+    check_window,
+    compute_metrics,
+    error_axes,
+    first_settling,
     tracking_errors,
 )
 from companion.truth import TruthNotCovered, TruthSeries

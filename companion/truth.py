@@ -26,7 +26,13 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from companion.errors import CompanionError
-from mavlink_defs.frames import enu_from_ned, euler_from_quat, flu_from_frd, q_enu_flu_from_ned_frd, quat_multiply
+from mavlink_defs.frames import (
+    enu_from_ned,
+    euler_from_quat,
+    flu_from_frd,
+    q_enu_flu_from_ned_frd,
+    quat_multiply,
+)
 
 __all__ = ["TRUTH_TOPIC", "TruthSeries", "read_truth", "truth_from_records"]
 
