@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from companion.flight import FlightOptions, fly
+from companion.flight_metrics import CONTRACT_KEYS
 from harness.engine import fly_in_process
 
 pytestmark = pytest.mark.integration
@@ -23,7 +24,13 @@ def _trajectory(res) -> np.ndarray:
 
 @pytest.mark.parametrize("scenario,mode,duration", [("paper", "actuator", 3.0), ("delivery", "attitude", 6.0)])
 def test_in_process_run_equals_udp_lockstep_run(scenario, mode, duration):
-    a = _trajectory(fly_in_process(scenario, mode=mode, duration=duration))
-    b = _trajectory(fly(FlightOptions(scenario=scenario, mode=mode, duration=duration, log_path="", progress=False)))
+    ra = fly_in_process(scenario, mode=mode, duration=duration)
+    rb = fly(FlightOptions(scenario=scenario, mode=mode, duration=duration, log_path="", progress=False))
+    a, b = _trajectory(ra), _trajectory(rb)
     assert a.shape == b.shape and len(a) > 100
     assert np.array_equal(a, b), f"first difference at t = {a[np.argmax(np.any(a != b, axis=1)), 0]}"
+    # and the same truth metrics: the runner's truth records in process, the SITL's recording over UDP
+    ja, jb = ra.to_json(), rb.to_json()
+    assert ja["metrics_source"] == jb["metrics_source"] == "truth"
+    for k in CONTRACT_KEYS + ("metrics", "steady"):
+        assert ja[k] == jb[k], k
