@@ -60,7 +60,10 @@ def report(path: str | Path, out_dir: str | Path | None = None) -> tuple[object,
     fl, window = _window(path, s)
     series = StepSeries(t=s["t"], t_us=s["t_us"], phase=s["phase"], p_d=s["p_d"], p_est=s["p"],
                         euler_est=s["euler"], euler_cmd=s["euler_cmd"], euler_raw=s["euler_d"], u=s["u"])
-    sm = summarize(series, read_truth(path), window)
+    truth = read_truth(path)
+    sm = summarize(series, truth, window)
+    if sm.contract["metrics_source"] == "truth":      # for the figures: the true state at each step
+        s["p_true"], s["euler_true"] = truth.at(s["t_us"])
     js = {"file": str(path), "scenario": fl.get("scenario"), "controller": fl.get("controller"),
           "mode": fl.get("mode"), "metrics": sm.table.to_json(), **sm.contract, "steady": sm.steady,
           "steady_window_s": sm.extra["steady_window_s"], "phase_metrics": sm.extra["phase_metrics"]}
@@ -139,8 +142,11 @@ def _figures(path, s, out: Path, title: str) -> list[Path]:
 
     fig, axs = plt.subplots(3, 1, figsize=(10, 7), sharex=True)
     for i in range(3):
-        axs[i].plot(t, s["euler"][:, i], label="actual")
-        axs[i].plot(t, s["euler_d"][:, i], "--", label="desired")
+        if "euler_true" in s:
+            axs[i].plot(t, s["euler_true"][:, i], label="true")
+        axs[i].plot(t, s["euler"][:, i], lw=0.7, alpha=0.7, label="FC estimate")
+        axs[i].plot(t, s["euler_cmd"][:, i], "--", label="tracked command")
+        axs[i].plot(t, s["euler_d"][:, i], ":", label="raw eq. 50 command")
         axs[i].set_ylabel(f"{eu_names[i]} [rad]")
     axs[0].legend()
     axs[-1].set_xlabel("t [s]")
@@ -148,7 +154,9 @@ def _figures(path, s, out: Path, title: str) -> list[Path]:
 
     fig, axs = plt.subplots(3, 1, figsize=(10, 7), sharex=True)
     for i in range(3):
-        axs[i].plot(t, s["p"][:, i], label="actual")
+        if "p_true" in s:
+            axs[i].plot(t, s["p_true"][:, i], label="true")
+        axs[i].plot(t, s["p"][:, i], lw=0.7, alpha=0.7, label="FC estimate")
         axs[i].plot(t, s["p_d"][:, i], "--", label="desired")
         axs[i].set_ylabel(f"{ax_names[i]} [m]")
     axs[0].legend()
@@ -157,7 +165,7 @@ def _figures(path, s, out: Path, title: str) -> list[Path]:
 
     fig = plt.figure(figsize=(7, 6))
     ax = fig.add_subplot(projection="3d")
-    ax.plot(*s["p"].T, label="actual")
+    ax.plot(*s.get("p_true", s["p"]).T, label="true" if "p_true" in s else "FC estimate")
     ax.plot(*s["p_d"].T, "--", label="desired")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")

@@ -121,12 +121,23 @@ def test_foreign_autopilot_reports_the_estimate(tmp_path):
                              "--link", f"udpout:127.0.0.1:{port}", "--gcs", "none"],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
-        r = fly(FlightOptions(scenario="paper", duration=1.5, connect=f"udpin:127.0.0.1:{port}", log_path="",
-                              progress=False))
+        r = fly(FlightOptions(scenario="paper", duration=1.5, connect=f"udpin:127.0.0.1:{port}",
+                              log_path=str(tmp_path / "foreign.mcap"), progress=False))
     finally:
         stop_process(sitl)
     assert r.metrics_source == "estimate" and r.truth is None and r.truth_settled is None
     assert r.metrics == {a: {k: r.estimate[a][k] for k in r.metrics[a]} for a in r.metrics}
+    _, js, _ = report(tmp_path / "foreign.mcap")         # its recording has no truth channel either
+    assert js["metrics_source"] == "estimate" and js["estimate"] == r.estimate
+
+
+def test_report_command_prints_truth_beside_the_estimate(noisy_flight, tmp_path):
+    r, log = noisy_flight
+    p = subprocess.run([sys.executable, "-m", "companion", "report", str(log), "--json", str(tmp_path / "r.json")],
+                       capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr
+    assert "truth rmse" in p.stdout and "est rmse" in p.stdout and "raw-cmd" in p.stdout, p.stdout
+    assert json.loads((tmp_path / "r.json").read_text())["truth"] == r.truth
 
 
 def test_truth_interpolation_error_is_negligible(monkeypatch):
