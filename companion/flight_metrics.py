@@ -36,15 +36,15 @@ from companion.truth import TruthNotCovered, TruthSeries
 
 __all__ = [
     "CONTRACT_KEYS",
-    "Summary",
-    "metrics_text",
-    "summarize",
     "Sourced",
     "StepSeries",
+    "Summary",
     "evaluate",
     "format_sources",
     "metrics_phase",
+    "metrics_text",
     "series_from_samples",
+    "summarize",
     "tracked_attitude",
 ]
 
@@ -162,11 +162,11 @@ def format_sources(c: dict) -> str:
     sett = c.get(f"{c['metrics_source']}_settled")
     lab = c["metrics_source"]
     sf = c.get("settled_from_s")
-    head = ("errors against the SITL's true state ('truth'); 'est' = the FC estimate the companion flew on"
-            if lab == "truth" else "errors against the FC estimate (no truth available)")
-    sett_txt = (f"'settled' from t = {sf:.2f} s (first 1 s inside the 2 cm band)" if sf is not None
-                else "never settled (2 cm band for 1 s): no settled statistics")
-    lines = [f"{head}; {sett_txt}; raw-cmd = attitude vs the unfiltered eq. 50 command",
+    head = ("truth = the SITL's true state, est = the FC estimate the companion flew on" if lab == "truth"
+            else "errors against the FC estimate (no truth available)")
+    sett_txt = (f"settled = from t = {sf:.2f} s (first 1 s with every position axis inside 2 cm)" if sf is not None
+                else "never settled (every position axis inside 2 cm for 1 s): no settled statistics")
+    lines = [f"{head}; raw-cmd = attitude vs the unfiltered eq. 50 command", sett_txt,
              (f"{'axis':<6} {lab + ' rmse':>11} {'mae':>9} {'max':>9} {'settled':>9} {'est rmse':>9} "
               f"{'est mae':>9} {'raw-cmd':>9}")]
     for a in AXES:
@@ -175,8 +175,9 @@ def format_sources(c: dict) -> str:
         lines.append(f"{a:<6}   {_cell(prim, a, 'rmse')} {_cell(prim, a, 'mae')} {_cell(prim, a, 'max')} "
                      f"{_cell(sett, a, 'rmse')} {_cell(c.get('estimate'), a, 'rmse')} "
                      f"{_cell(c.get('estimate'), a, 'mae')} {raw}  {unit}")
-    r3 = [rmse_3d(c.get(k)) for k in (lab, "estimate")]
-    lines.append(f"3-D position RMSE: {lab} {r3[0]:.4f} m, estimate {r3[1]:.4f} m")
+    r3 = [rmse_3d(d) for d in (prim, sett, c.get("estimate"))]
+    lines.append(f"3-D position RMSE: {lab} {r3[0]:.4f} m" + (f" (settled {r3[1]:.4f} m)" if sett else "")
+                 + (f", estimate {r3[2]:.4f} m" if lab == "truth" else ""))
     return "\n".join(lines)
 
 

@@ -114,8 +114,9 @@ def _figures(path, s, out: Path, title: str) -> list[Path]:
     # Fig. 2: disturbance vs HGDO estimate (needs the SITL's truth in the same file)
     (tt, fa, tb), (te, d1, d2) = _truth_and_estimates(path)
     if len(tt) and len(te):
-        from mavlink_defs.recording.reader import read_metadata
         import json
+
+        from mavlink_defs.recording.reader import read_metadata
         meta = read_metadata(path)
         veh = json.loads(meta.get("vehicle", {}).get("json", "{}") or "{}")
         m0 = float(veh.get("mass", 1.0))
