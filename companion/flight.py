@@ -441,6 +441,10 @@ def fly(opts: FlightOptions) -> FlightResult:
         if sitl is not None:
             sitl.stop()
         proxy_counts = proxy.stop() if proxy is not None else None
+        if opts.truth is not None and recording.rec is not None:
+            from companion.truth import TRUTH_TOPIC
+            for t_ns, d in opts.truth():     # in process: the runner's truth into our file, for ``report``
+                recording.rec.json(TRUTH_TOPIC, "sitl.Truth", {"type": "object"}, d, t_ns)
         recording.close()
         if samples:
             truth = _read_truth(opts, sitl_log)

@@ -34,3 +34,13 @@ def test_in_process_run_equals_udp_lockstep_run(scenario, mode, duration):
     assert ja["metrics_source"] == jb["metrics_source"] == "truth"
     for k in CONTRACT_KEYS + ("metrics", "steady"):
         assert ja[k] == jb[k], k
+
+
+def test_in_process_recording_carries_the_truth_for_report(tmp_path):
+    from companion.report import report
+    log = tmp_path / "inproc.mcap"
+    r = fly_in_process("paper", mode="actuator", duration=1.0, log_path=str(log))
+    _, js, _ = report(log)
+    assert js["metrics_source"] == r.metrics_source == "truth"
+    for k in CONTRACT_KEYS:
+        assert js[k] == getattr(r, k), k
