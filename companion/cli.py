@@ -51,6 +51,9 @@ def _add_tools(sub) -> None:
     p.add_argument("file")
     p.add_argument("--out", default=None, metavar="DIR", help="write PNG figures here")
     p.add_argument("--json", dest="json_path", default=None, metavar="PATH", help="write the metrics as JSON")
+    p.add_argument("--window", type=float, nargs=2, default=None, metavar=("START", "END"),
+                   help="steady window [s of flight time, from the spiral start on missions] instead of the "
+                        "scenario's; one the flight does not cover is an error")
     p = sub.add_parser("replay", help="re-send a recorded flight (--to) or re-check its controller (--check)")
     p.add_argument("file")
     g = p.add_mutually_exclusive_group(required=True)
@@ -141,7 +144,7 @@ def _fly(args) -> int:
 def _report(args) -> int:
     from companion.flight_metrics import metrics_text
     from companion.report import report
-    sm, js, figs = report(args.file, args.out)
+    sm, js, figs = report(args.file, args.out, args.window)
     print(f"{js['scenario']} / {js['controller']} / {js['mode']}: {args.file}")
     print(metrics_text(sm.contract, sm.steady, sm.extra))
     for f in figs:

@@ -201,9 +201,11 @@ class Summary:
 
 
 def summarize(s: StepSeries, truth: TruthSeries | None, window_s: tuple[float, float],
-              note: str | None = None) -> Summary:
+              note: str | None = None, require_window: bool = False) -> Summary:
     """Metrics of a flight's steps; the steady window ``window_s`` [s] counts from the spiral start
-    on missions. Truth is the primary source when it covers the steps, else the estimate."""
+    on missions. Truth is the primary source when it covers the steps, else the estimate. A window
+    the steps do not span is reported as not covered, or raises ``WindowNotCovered`` when
+    ``require_window``."""
     sel, phase_name = metrics_phase(s.phase)
     src = evaluate(s, truth, sel)
     extra: dict = {"metrics_notes": ([note] if note else []) + src.notes}
@@ -213,7 +215,7 @@ def summarize(s: StepSeries, truth: TruthSeries | None, window_s: tuple[float, f
         window = (t_sp + window[0], t_sp + window[1])
         extra["whole_flight"] = compute_metrics(s.t, src.p, s.p_d, src.euler, s.euler_cmd).to_json()
     m = compute_metrics(s.t[sel], src.p[sel], s.p_d[sel], src.euler[sel], s.euler_cmd[sel], u=s.u[sel],
-                        window=window)
+                        window=window, require_window=require_window)
     mj = m.to_json()
     steady = mj.pop("window")
     extra["steady_window_s"] = steady.pop("range_s")

@@ -47,21 +47,24 @@ def _window(path, s):
     return fl, w
 
 
-def report(path: str | Path, out_dir: str | Path | None = None) -> tuple[object, dict, list[Path]]:
+def report(path: str | Path, out_dir: str | Path | None = None,
+           window: tuple[float, float] | None = None) -> tuple[object, dict, list[Path]]:
     """(``flight_metrics.Summary``, JSON dict, figure paths) of a recording.
 
     Metrics from the recording's truth channel (``/sitl/truth``, present when the bundled SITL
     flew) with the FC estimate's beside it, as ``companion fly`` reports them; a recording of a
     foreign autopilot has no truth and reports the estimate (``metrics_source`` "estimate").
+    ``window`` [s] (flight time; from the spiral start on missions) replaces the scenario's steady
+    window, and one the flight does not cover raises ``WindowNotCovered`` (a one-line ValueError).
     """
     from companion.flight_metrics import StepSeries, summarize
     from companion.truth import read_truth
     s = load_samples(path)
-    fl, window = _window(path, s)
+    fl, sc_window = _window(path, s)
     series = StepSeries(t=s["t"], t_us=s["t_us"], phase=s["phase"], p_d=s["p_d"], p_est=s["p"],
                         euler_est=s["euler"], euler_cmd=s["euler_cmd"], euler_raw=s["euler_d"], u=s["u"])
     truth = read_truth(path)
-    sm = summarize(series, truth, window)
+    sm = summarize(series, truth, sc_window if window is None else window, require_window=window is not None)
     if sm.contract["metrics_source"] == "truth":      # for the figures: the true state at each step
         s["p_true"], s["euler_true"] = truth.at(s["t_us"])
     js = {"file": str(path), "scenario": fl.get("scenario"), "controller": fl.get("controller"),

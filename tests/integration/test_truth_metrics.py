@@ -155,3 +155,14 @@ def test_truth_interpolation_error_is_negligible(monkeypatch):
         for ax in a.truth:
             assert abs(getattr(a, key)[ax]["rmse"] - getattr(b, key)[ax]["rmse"]) < tol, (key, ax)
             assert abs(getattr(a, key)[ax]["max"] - getattr(b, key)[ax]["max"]) < 10 * tol, (key, ax)
+
+
+def test_report_window_the_flight_does_not_cover_is_a_one_line_error(noisy_flight, tmp_path):
+    _, log = noisy_flight                       # 4 s of spiral: [1, 3] s of it is covered, [10, 30] s is not
+    p = subprocess.run([sys.executable, "-m", "companion", "report", str(log), "--window", "10", "30",
+                        "--json", str(tmp_path / "r.json")], capture_output=True, text=True, timeout=120)
+    assert p.returncode != 0 and not (tmp_path / "r.json").exists()
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and "window [15, 35] s is not covered by the flight's" in lines[0], p.stderr
+    _, js, _ = report(log, window=(1.0, 3.0))
+    assert js["steady"]["x"]["mae"] > 0 and js["steady_window_s"] == [6.0, 8.0]
