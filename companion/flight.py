@@ -5,6 +5,11 @@ state stream (ODOMETRY) at the control rate with SET_MESSAGE_INTERVAL, stream se
 arm, request OFFBOARD, fly, then land and disarm (or hold, for the paper's airborne
 scenario). The controller computes once per received state message and stamps its setpoint
 with that message's FC time, so in lockstep the SITL advances only when it is answered.
+
+Metrics (``companion.flight_metrics``): against the SITL's true state when we started the SITL
+(its recording's truth channel, recorded even with ``--log none`` into our temporary directory)
+or when the caller hands us the runner's truth (``FlightOptions.truth``, in process); against
+the FC's estimate for a foreign autopilot (``--connect``). The estimate's errors stand beside.
 """
 
 from __future__ import annotations
