@@ -208,17 +208,18 @@ def fly_inprocess(scenario, controller_name: str | None = None, mode: str | None
                 fc.handle_command(400, (0.0, 21196.0, 0, 0, 0, 0, 0), veh.t)
                 armed = False
             for _ in range(n_sub):
-                w = fc.update(veh.t, veh.dt, veh.estimate())
-                veh.step(w, armed=fc.armed)
+                fc.update(veh.t, veh.dt, veh.estimate())
+                veh.step(fc.motor_cmd, armed=fc.armed)
         elif kind == "reference":
             tq = frames.frd_from_flu(cmd.torque)
             for _ in range(n_sub):
                 veh.step_wrench(cmd.thrust, tq)
         else:
             c = controls_from_wrench(cmd.thrust, frames.frd_from_flu(cmd.torque), limits)
-            wn = c[:4].copy()
+            from sitl.fc.allocation import allocator_for_vehicle
+            un = allocator_for_vehicle(scn.vehicle).allocate(c[:4].tolist()).u
             for _ in range(n_sub):
-                veh.step(wn, armed=True)
+                veh.step(un, armed=True)
     t = np.array(log_t)
     res = FlightResult(scenario=scn.name, controller=name, mode=mode, t=t, p=np.array(log_p),
                        p_d=np.array(log_pd), euler=np.array(log_e), euler_d=np.array(log_ed),

@@ -84,7 +84,7 @@ class GroundContact:
 class Events:
     """Scenario events (issue 6): one motor's thrust to zero at a set sim time."""
     motor_failure_s: float = field(-1.0, range=(-1.0, 1e5))   # s of sim time; negative: never
-    motor_failure_index: int = field(1, range=(1, 4))         # rotor 1..4 of the "+" layout (eqs. 2–5)
+    motor_failure_index: int = field(1, range=(1, 12))        # rotor 1..n in the vehicle's [[rotor]] order
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)

@@ -206,7 +206,8 @@ class Runner:
         b = self.builder
         for ep in self.endpoints:
             for mid in ep.scheduler.due(sched_us):
-                ep.send(b.build(mid))
+                for m in b.build_all(mid):
+                    ep.send(m)
                 if mid == mav.MAVLINK_MSG_ID_ODOMETRY:
                     sent_state = True
         return sent_state
@@ -283,8 +284,8 @@ class Runner:
             if self.hold_until_offboard and fc.offboard_active:
                 self.hold_until_offboard = False
                 veh.hold(False)
-            wrench = fc.update(self.t_us * 1e-6, dt, est)
-            veh.step(wrench, fc.armed)
+            fc.update(self.t_us * 1e-6, dt, est)
+            veh.step(fc.motor_cmd, fc.armed)
             self.t_us += dt_us
             tick += 1
             if tick % bat_every == 0:

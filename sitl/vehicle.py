@@ -2,9 +2,10 @@
 
 ``SimVehicle`` is what the SITL runner, the FC tests and the in-process harness drive. It picks
 the plant from ``vehicle.model`` ("euler": the paper's eq. 1; "quaternion": 6-DoF body) and the
-actuator path from ``vehicle.actuators`` ("ideal": wrench applied as commanded; "esc_motor":
-mixer → ESC → motor → rotor with battery). The plant's parameters are the vehicle's nominal ones
-× ``[sitl.uncertainty]``; the mixer keeps the nominal model (it is the FC's).
+actuator path from ``vehicle.actuators`` ("ideal": each rotor's thrust as commanded; "esc_motor":
+ESC → motor → rotor with battery). It takes per-motor commands, one per ``[[rotor]]``; the
+allocation from wrench to motors is the FC's (``sitl.fc.allocation``, nominal model). The
+plant's parameters are the vehicle's nominal ones × ``[sitl.uncertainty]``.
 
 Frames at this edge: NED world, FRD body, quaternion (w, x, y, z) FRD→NED; SI units.
 The scenario's initial state is ENU/FLU and converted here with ``mavlink_defs.frames``.
@@ -12,12 +13,13 @@ The scenario's initial state is ENU/FLU and converted here with ``mavlink_defs.f
 
 from __future__ import annotations
 
+import dataclasses
 import math
-from typing import Any
+from typing import Any, Sequence
 
 import numpy as np
 
-from mavlink_defs import frames
+from mavlink_defs import frames, geometry
 from sitl.actuators.chain import EscMotorChain
 from sitl.actuators.ideal import IdealActuators
 from sitl.config import SitlConfig, load_sitl_config
@@ -39,6 +41,20 @@ class _NoBattery:
 
     def step(self, current: float, dt: float) -> None:  # noqa: D102
         return None
+
+
+def _clean(cmd: Sequence[float], n: int, clip: bool) -> tuple[float, ...]:
+    """Motor commands as n finite floats (0..1 when ``clip``); anything else → all zero."""
+    try:
+        u = [float(c) for c in cmd]
+    except (TypeError, ValueError):
+        return (0.0,) * n
+    # NaN fails every comparison, ±inf fails the finite-range test: either zeroes the command
+    if len(u) != n or not all(-1e300 < x < 1e300 for x in u):
+        return (0.0,) * n
+    if clip:
+        return tuple(0.0 if x < 0.0 else (1.0 if x > 1.0 else x) for x in u)
+    return tuple(u)
 
 
 class SimVehicle:
@@ -83,8 +99,9 @@ class SimVehicle:
         dl = tuple(c * unc.drag for c in veh.drag.linear)
         dr = tuple(c * unc.drag for c in veh.drag.rotational)
         dq = tuple(c * unc.drag for c in veh.drag.quadratic)
-        self.k_true = veh.k_thrust * unc.k_thrust
-        self.b_true = veh.b_torque * unc.b_torque
+        self.rotors_true = tuple(dataclasses.replace(r, k=r.k * unc.k_thrust, b=r.b * unc.b_torque)
+                                 for r in veh.rotor)
+        self.n_rotors = len(self.rotors_true)
         self.inertia_true = J
         self.disturbance = PaperDisturbance(enabled=cfg.disturbance.enabled, inertia=J,
                                             torque_is_acceleration=cfg.disturbance.torque_is_acceleration,
@@ -110,16 +127,19 @@ class SimVehicle:
         self.ideal = veh.actuators == "ideal"
         self._fail_t = float(cfg.events.motor_failure_s)      # < 0: no motor failure
         self._fail_index = int(cfg.events.motor_failure_index)
+        if self._fail_t >= 0.0 and self._fail_index > self.n_rotors:
+            from mavlink_defs.config import ConfigError
+            raise ConfigError(scenario.name, "sitl.events.motor_failure_index", self._fail_index,
+                              f"the vehicle has rotors 1..{self.n_rotors}")
         if self.ideal:
             wmax = veh.motor.omega_max if veh.motor is not None else math.inf
-            self.act = IdealActuators(thrust_max=veh.limits.thrust_max, torque_max=veh.limits.torque_max,
-                                      k=self.k_true, b=self.b_true, arm=veh.arm_length,
+            self.act = IdealActuators(rotors_true=self.rotors_true, thrust_max=veh.limits.thrust_max,
                                       rotor_inertia=veh.rotor_inertia, omega_max=wmax)
             self.battery = _NoBattery()
             if ini.armed:   # airborne start: the commanded wrench is unknown until the first step
-                self.act.update(0.0, 0.0, 0.0, 0.0, True)
+                self.act.update((0.0,) * self.n_rotors, True)
         else:
-            self.act = EscMotorChain(veh, k_true=self.k_true, b_true=self.b_true, dt=self.dt)
+            self.act = EscMotorChain(veh, rotors_true=self.rotors_true, dt=self.dt)
             self.battery = self.act.battery
             if ini.armed and not self.plant.on_ground:
                 self.act.set_hover(self.mass0 * GRAVITY)
@@ -127,37 +147,22 @@ class SimVehicle:
         self._x_prev = None                 # plant state before the last step (None: none / held)
 
     # ---------------------------------------------------------------- stepping
-    def step(self, wrench_norm, armed: bool) -> None:
-        """Advance one ``dt`` with normalised [roll, pitch, yaw torque FRD (−1..1), thrust (0..1)].
+    def step(self, motor_cmd: Sequence[float], armed: bool) -> None:
+        """Advance one ``dt`` with per-motor commands (n,) from the FC's allocation.
 
-        Normalisation by ``vehicle.limits`` (``mavlink_defs.actuator_norm``). Values are clipped to
-        their ranges; any non-finite entry makes the whole command a zero wrench. Disarmed: zero
-        wrench (ideal) or rotors spinning down to 0 (esc_motor).
+        esc_motor: thrust fractions 0..1 (clipped); ideal: rotor thrust / (thrust_max / n),
+        unclipped. Any non-finite entry, or the wrong count, makes every command 0. Disarmed:
+        zero wrench (ideal) or rotors spinning down to 0 (esc_motor).
         """
-        try:
-            if type(wrench_norm) is not list:
-                wrench_norm = wrench_norm.tolist() if hasattr(wrench_norm, "tolist") else list(wrench_norm)
-            c0, c1, c2, c3 = wrench_norm
-            c0 = float(c0)
-            c1 = float(c1)
-            c2 = float(c2)
-            c3 = float(c3)
-        except (TypeError, ValueError):
-            c0 = c1 = c2 = c3 = 0.0
-        # NaN fails every comparison, ±inf fails the finite-range test: either zeroes the command
-        if not (-1e300 < c0 < 1e300 and -1e300 < c1 < 1e300 and -1e300 < c2 < 1e300 and -1e300 < c3 < 1e300):
-            c0 = c1 = c2 = c3 = 0.0
-        c0 = -1.0 if c0 < -1.0 else (1.0 if c0 > 1.0 else c0)
-        c1 = -1.0 if c1 < -1.0 else (1.0 if c1 > 1.0 else c1)
-        c2 = -1.0 if c2 < -1.0 else (1.0 if c2 > 1.0 else c2)
-        c3 = 0.0 if c3 < 0.0 else (1.0 if c3 > 1.0 else c3)
+        u = _clean(motor_cmd, self.n_rotors, not self.ideal)
         act = self.act
+        armed = bool(armed)
         if self.ideal:
-            act.update(c0, c1, c2, c3, armed is True or bool(armed))
+            act.update(u, armed)
         else:
             if self._fail_t >= 0.0 and self.t >= self._fail_t and not act.failed:
                 act.fail_motor(self._fail_index)     # scenario event: one motor's thrust to zero
-            act.update(c0, c1, c2, c3, armed is True or bool(armed), self._n)
+            act.update(u, armed, self._n)
         self._advance(act.thrust, act.tx, act.ty, act.tz, act.h_rotor)
 
     def step_wrench(self, thrust: float, torque_frd) -> None:
@@ -165,16 +170,14 @@ class SimVehicle:
         tx, ty, tz = (float(c) for c in torque_frd)
         self._advance(float(thrust), tx, ty, tz, 0.0)
 
-    def step_rotor_speeds(self, omega) -> None:
-        """Test API: rotor speeds (4,) [rad/s] held for one ``dt`` ("+" layout, eqs. 2–5 in FRD)."""
-        w1, w2, w3, w4 = (float(c) for c in omega)
-        k, b, l = self.k_true, self.b_true, self.vehicle.arm_length
-        s1, s2, s3, s4 = w1 * w1, w2 * w2, w3 * w3, w4 * w4
-        T = k * (s1 + s2 + s3 + s4)                     # eq. 2
-        tx = k * l * (s3 - s1)                          # eq. 3 (roll: FLU = FRD about x)
-        ty = k * l * (s2 - s4)                          # eq. 4, FRD: τy = −τχ
-        tz = b * (s1 + s3 - s2 - s4)                    # eq. 5, FRD: τz = −τη
-        self._advance(T, tx, ty, tz, self.vehicle.rotor_inertia * (-w1 + w2 - w3 + w4))
+    def step_rotor_speeds(self, omega: Sequence[float]) -> None:
+        """Test API: rotor speeds (n,) [rad/s] held for one ``dt`` (the rotors' geometry, true k, b)."""
+        w = [float(c) for c in omega]
+        S = geometry.speed_effectiveness(self.rotors_true)
+        tx, ty, tz, T = (float(x) for x in S @ [x * x for x in w])
+        spin = [geometry.spin_sign(r.spin) for r in self.rotors_true]
+        hz = -self.vehicle.rotor_inertia * sum(s * x for s, x in zip(spin, w))
+        self._advance(T, tx, ty, tz, hz)
 
     def _advance(self, T: float, tx: float, ty: float, tz: float, hz: float) -> None:
         dt = self.dt
@@ -234,7 +237,6 @@ class SimVehicle:
             "mass": float(self.plant.mass),
             "thrust": float(act.thrust), "torque_frd": [float(act.tx), float(act.ty), float(act.tz)],
             "saturated": bool(act.saturated),
-            "unallocated": [float(x) for x in act.unallocated],
             "on_ground": bool(self.plant.on_ground),
             "held": self._held,
         }
@@ -259,18 +261,16 @@ class SimVehicle:
         """State of charge, 0..1."""
         return float(self.battery.remaining)
 
-    def pwm_us(self) -> tuple[int, int, int, int]:
-        """SERVO_OUTPUT_RAW values [µs]: ESC outputs; ideal: derived from each rotor's thrust share."""
+    def pwm_us(self) -> tuple[int, ...]:
+        """SERVO_OUTPUT_RAW values [µs] (n,): ESC outputs; ideal: derived from each rotor's thrust share."""
         if self.ideal:
-            if self.act.thrust == 0.0 and self.act.motor_cmd == (0.0, 0.0, 0.0, 0.0):
-                return (1000, 1000, 1000, 1000)
-            return tuple(int(round(1000.0 + 1000.0 * u)) for u in self.act.motor_cmd)  # type: ignore[return-value]
+            return tuple(int(round(1000.0 + 1000.0 * u)) for u in self.act.motor_cmd)
         return self.act.pwm_us()
 
-    def rotor_rpm(self) -> tuple[float, float, float, float]:
-        """Rotor speeds [rpm] (ESC_STATUS)."""
+    def rotor_rpm(self) -> tuple[float, ...]:
+        """Rotor speeds [rpm] (n,) (ESC_STATUS)."""
         f = 60.0 / (2.0 * math.pi)
-        return tuple(float(w) * f for w in self.act.rotor_omega)  # type: ignore[return-value]
+        return tuple(float(w) * f for w in self.act.rotor_omega)
 
     def release_payload(self) -> bool:
         """Drop the payload (mass decreases by the true payload mass). Returns False if none left."""

@@ -4,76 +4,110 @@ response with separate up/down time constants, speed limited by the battery (ω 
 Steady state for throttle e (ESC input): stop (e < 0) → 0; below spin-min → linear up to idle;
 above, x = (e − spin_min)/(1 − spin_min) and the thrust fraction (1 − f) x + f x² (f = the
 physical thrust-curve factor) sets ω² = ω_idle² + (ω_max² − ω_idle²)((1 − f) x + f x²).
-Dynamics: ω̇ = (ω_ss − ω)/τ, τ = τ_up when speeding up, τ_down when slowing, discretised exactly
-for a held target: ω⁺ = ω + (1 − e^{−h/τ})(ω_ss − ω).
+
+Dynamics, discretised exactly for a target held over the step h:
+
+- ``lag = "speed"``: ω̇ = (ω_ss − ω)/τ, τ = τ_up when speeding up, τ_down when slowing:
+  ω(s) = ω_ss + d e^{−s/τ}, d = ω(0) − ω_ss.
+- ``lag = "thrust"`` (PX4 SIH's ``_u += dt/T_TAU (u_sp − _u)``, on thrust): the same on ω².
+
+``step`` also returns the *mean* of ω² (and of ω) over the step, which the rotor forces use
+so that the body sees the impulse of the rotor transient exactly (issue 12 item 7; holding
+the end-of-step speed made every thrust change arrive half a step early):
+mean ω² = ω_ss² + 2 ω_ss d a₁ + d² a₂ with a₁ = (τ/h)(1 − e^{−h/τ}), a₂ = (τ/2h)(1 − e^{−2h/τ}).
 """
 
 from __future__ import annotations
 
 import math
+from typing import Sequence
 
 __all__ = ["MotorModel"]
 
 
 class MotorModel:
-    """Four identical motors.
+    """n motors, each with its own parameters.
 
     Parameters
     ----------
-    omega_idle, omega_max : [rad/s]; tau_up, tau_down : [s]; kv : [rad/s/V]
-    spin_min : float, ESC throttle of armed idle; thrust_curve : float f
+    motors : sequence of ``mavlink_defs.vehicle.Motor`` (one per rotor)
+    escs : sequence of ``mavlink_defs.vehicle.Esc`` (spin_min, thrust_curve per rotor)
     dt : float [s] step for the exact discretisation
 
     Attributes
     ----------
-    omega : list of 4 float [rad/s]; target : list of 4 float [rad/s] steady-state targets;
+    omega : list of n float [rad/s] at the end of the last step; target : list of n float [rad/s];
+    omega_sq_mean, omega_mean : list of n float, means over the last step [rad²/s², rad/s];
     capped : bool, a target was limited by the battery voltage on the last step.
     """
 
-    def __init__(self, *, omega_idle: float, omega_max: float, tau_up: float, tau_down: float,
-                 kv: float, spin_min: float, thrust_curve: float, dt: float) -> None:
-        self.omega_idle = float(omega_idle)
-        self.omega_max = float(omega_max)
-        self.kv = float(kv)
-        self.spin_min = float(spin_min)
-        self.fac = float(thrust_curve)
-        self.a_up = 1.0 - math.exp(-dt / tau_up)
-        self.a_down = 1.0 - math.exp(-dt / tau_down)
-        self.omega = [0.0, 0.0, 0.0, 0.0]
-        self.target = [0.0, 0.0, 0.0, 0.0]
+    def __init__(self, motors: Sequence, escs: Sequence, *, dt: float) -> None:
+        n = len(motors)
+        self.n = n
+        self.omega_idle = [float(m.omega_idle) for m in motors]
+        self.omega_max = [float(m.omega_max) for m in motors]
+        self.kv = [float(m.kv_rad_per_volt) for m in motors]
+        self.on_sq = [m.lag == "thrust" for m in motors]
+        self.spin_min = [float(e.spin_min) for e in escs]
+        self.fac = [float(e.thrust_curve) for e in escs]
+        self._coef = [(self._coefs(m.tau_up_s, dt), self._coefs(m.tau_down_s, dt)) for m in motors]
+        self.omega = [0.0] * n
+        self.target = [0.0] * n
+        self.omega_sq_mean = [0.0] * n
+        self.omega_mean = [0.0] * n
         self.capped = False
 
-    def speed_from_throttle(self, e: float) -> float:
-        """Steady-state speed [rad/s] for ESC throttle e (−1: stop)."""
+    @staticmethod
+    def _coefs(tau: float, h: float) -> tuple[float, float, float]:
+        """(1 − e^{−h/τ}, a₁, a₂) of the module docstring."""
+        e1 = math.exp(-h / tau)
+        return 1.0 - e1, tau / h * (1.0 - e1), 0.5 * tau / h * (1.0 - e1 * e1)
+
+    def speed_from_throttle(self, e: float, i: int = 0) -> float:
+        """Steady-state speed [rad/s] of motor ``i`` for ESC throttle e (−1: stop)."""
         if e < 0.0:
             return 0.0
-        sm = self.spin_min
-        wi = self.omega_idle
+        sm = self.spin_min[i]
+        wi = self.omega_idle[i]
         if e < sm:
             return wi * e / sm
         x = (e - sm) / (1.0 - sm)
-        f = self.fac
+        f = self.fac[i]
         tf = (1.0 - f) * x + f * x * x
-        return math.sqrt(wi * wi + (self.omega_max * self.omega_max - wi * wi) * tf)
+        wm = self.omega_max[i]
+        return math.sqrt(wi * wi + (wm * wm - wi * wi) * tf)
 
-    def set_targets(self, e1: float, e2: float, e3: float, e4: float) -> None:
-        """New ESC throttles (held until the next call)."""
+    def set_targets(self, throttles: Sequence[float]) -> None:
+        """New ESC throttles (n,), held until the next call."""
         f = self.speed_from_throttle
-        self.target = [f(e1), f(e2), f(e3), f(e4)]
+        self.target = [f(e, i) for i, e in enumerate(throttles)]
 
     def step(self, voltage: float) -> list:
-        """Advance one dt at pack voltage [V]; returns the rotor speeds [rad/s]."""
-        cap = self.kv * voltage
+        """Advance one dt at pack voltage [V]; returns the end-of-step rotor speeds [rad/s]."""
         capped = False
-        w = self.omega
-        au, ad = self.a_up, self.a_down
-        for i in range(4):
+        w, wsq, wm = self.omega, self.omega_sq_mean, self.omega_mean
+        for i in range(self.n):
             tg = self.target[i]
+            cap = self.kv[i] * voltage
             if tg > cap:
                 tg = cap
                 capped = True
-            wi = w[i]
-            wi += (au if tg > wi else ad) * (tg - wi)
-            w[i] = wi if wi > 0.0 else 0.0
+            w0 = w[i]
+            up, down = self._coef[i]
+            if self.on_sq[i]:                       # lag on ω² (thrust)
+                s0, st = w0 * w0, tg * tg
+                a, a1, _ = up if st > s0 else down
+                d = s0 - st
+                s1 = s0 - a * d
+                wsq[i] = st + d * a1
+                w[i] = math.sqrt(s1) if s1 > 0.0 else 0.0
+                wm[i] = 0.5 * (w0 + w[i])          # only the gyroscopic term uses it
+                continue
+            a, a1, a2 = up if tg > w0 else down
+            d = w0 - tg
+            w1 = w0 - a * d
+            w[i] = w1 if w1 > 0.0 else 0.0
+            wm[i] = tg + d * a1
+            wsq[i] = tg * tg + 2.0 * tg * d * a1 + d * d * a2
         self.capped = capped
         return w

@@ -2,14 +2,15 @@
 
 Frames: world NED, body FRD, quaternions (w, x, y, z) FRD→NED; SI inside. Output: the normalised
 wrench ``[roll, pitch, yaw torque FRD −1..1, thrust 0..1]`` (``mavlink_defs.actuator_norm``
-semantics) for the plant's mixer.
+semantics), and the per-motor commands its control allocation makes of it (``motor_cmd``,
+``sitl.fc.allocation``), which the vehicle takes.
 
 Loop rates (sim time): the rate loop and all checks run on every ``update`` call (the runner calls
 it every physics step, 1 kHz); the attitude loop is decimated to ``ATTITUDE_LOOP_HZ`` and the
 position loop to ``POSITION_LOOP_HZ`` (PX4 runs them at IMU and EKF rates).
 
 Pipeline (PX4 uORB topics as plain values): navigator / offboard setpoint → PositionControl
-(auto modes) → AttitudeControl → RateControl → wrench.
+(auto modes) → AttitudeControl → RateControl → wrench → ControlAllocator → motor commands.
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ from mavlink_defs.mav import mav
 from mavlink_defs.px4_modes import AutoSubMode, MainMode, custom_mode
 from mavlink_defs.vehicle import Vehicle
 
+from sitl.fc.allocation import AllocationResult, allocator_for_vehicle
 from sitl.fc.attitude_control import AttitudeControl
 from sitl.fc.commander import Commander, CommandResult
 from sitl.fc.land_detector import LandDetector
@@ -91,6 +93,9 @@ class FlightController:
         self._att = AttitudeControl()
         self._rate = RateControl()
         self._pos = PositionControl()
+        self._alloc = allocator_for_vehicle(vehicle)
+        self._alloc_idle = AllocationResult((0.0,) * self._alloc.n, (0.0, 0.0, 0.0, 0.0), False)
+        self._alloc_res = self._alloc_idle
         self._apply_params()
         self.params.on_change(lambda name, value: self._apply_params())
         self._sp: ActuatorSetpoint | AttitudeSetpoint | None = None
@@ -139,6 +144,7 @@ class FlightController:
         nav.alt_acceptance, nav.rtl_return_alt = p["NAV_MC_ALT_RAD"], p["RTL_RETURN_ALT"]
         low = p["MPC_THR_MIN"] + p["LNDMC_LOW_T_THR"] * max(p["MPC_THR_HOVER"] - p["MPC_THR_MIN"], 0.0)
         self._ld.configure(p["LNDMC_TRIG_TIME"], p["LNDMC_Z_VEL_MAX"], p["LNDMC_XY_VEL_MAX"], low)
+        self._alloc.airmode = int(p["MC_AIRMODE"]) if "MC_AIRMODE" in p else 0
 
     # ------------------------------------------------------------------ inputs
     def handle_command(self, command: int, params: Sequence[float], t: float) -> CommandResult:
@@ -226,6 +232,7 @@ class FlightController:
             self._pos_acc = self._att_acc = math.inf   # run the outer loops now
         out = self._control(t, dt, p, v, q, w, ld.landed)
         self._out = out
+        self._alloc_res = self._alloc.allocate(out) if cm.armed else self._alloc_idle
         return np.array(out)
 
     def _idle(self, q) -> tuple[float, float, float, float]:
@@ -303,6 +310,16 @@ class FlightController:
         return (t0, t1, t2, min(max(thrust, 0.0), 1.0))
 
     # ------------------------------------------------------------------ outputs
+    @property
+    def motor_cmd(self) -> tuple[float, ...]:
+        """Per-motor commands (n,) of the last ``update`` (allocation of its wrench; zeros disarmed)."""
+        return self._alloc_res.u
+
+    @property
+    def allocation(self) -> AllocationResult:
+        """The last allocation: motor commands, unallocated normalised wrench, saturation flag."""
+        return self._alloc_res
+
     @property
     def armed(self) -> bool:
         return self._cm.armed
@@ -427,4 +444,6 @@ class FlightController:
             "vel_integrator": list(self._pos.integral),
             "pos_sp": list(self._nav.sp.pos), "vel_sp": list(self._nav.sp.vel),
             "wrench_norm": list(self._out),
+            "motor_cmd": list(self._alloc_res.u),
+            "unallocated": list(self._alloc_res.unallocated),
         }

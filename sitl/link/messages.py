@@ -12,7 +12,8 @@ import math
 from mavlink_defs.frames import euler_from_quat
 from mavlink_defs.mav import mav
 
-__all__ = ["CAPABILITY_SET_ACTUATOR_TARGET", "HOME_ALT_M", "HOME_LAT_DEG", "HOME_LON_DEG", "Builder"]
+__all__ = ["CAPABILITY_SET_ACTUATOR_TARGET", "HOME_ALT_M", "HOME_LAT_DEG", "HOME_LON_DEG", "Builder",
+           "mav_type_for_rotors"]
 
 HOME_LAT_DEG = 47.397742
 HOME_LON_DEG = 8.545594
@@ -22,6 +23,15 @@ _R_EARTH = 6378137.0
 # renamed the bit RESERVED3 when msg 139 was deprecated, so the generated dialect has no name for it.
 CAPABILITY_SET_ACTUATOR_TARGET = 1 << 10
 _NAN = float("nan")
+
+
+_MAV_TYPE_BY_ROTORS = {3: mav.MAV_TYPE_TRICOPTER, 4: mav.MAV_TYPE_QUADROTOR, 6: mav.MAV_TYPE_HEXAROTOR,
+                       8: mav.MAV_TYPE_OCTOROTOR, 10: mav.MAV_TYPE_DECAROTOR, 12: mav.MAV_TYPE_DODECAROTOR}
+
+
+def mav_type_for_rotors(n: int) -> int:
+    """HEARTBEAT type for a multirotor with ``n`` rotors (PX4's MAV_TYPE from the airframe)."""
+    return _MAV_TYPE_BY_ROTORS.get(int(n), mav.MAV_TYPE_GENERIC)
 
 
 def _latlon_from_ned(n: float, e: float) -> tuple[float, float]:
@@ -40,6 +50,8 @@ class Builder:
         self.est = None
         self.t_us = 0
         self._euler = None
+        self._mav_type = mav_type_for_rotors(len(vehicle_params.rotor))
+        self._multi = {mav.MAVLINK_MSG_ID_ESC_STATUS: self.esc_status_all}
         self._table = {
             mav.MAVLINK_MSG_ID_HEARTBEAT: self.heartbeat,
             mav.MAVLINK_MSG_ID_SYS_STATUS: self.sys_status,
@@ -73,7 +85,13 @@ class Builder:
         self._euler = None
 
     def build(self, msg_id: int):
+        """One message of ``msg_id`` (for ESC_STATUS, the first batch of four ESCs)."""
         return self._table[msg_id]()
+
+    def build_all(self, msg_id: int) -> list:
+        """Every message a stream of ``msg_id`` sends per period: ESC_STATUS one per 4 ESCs (PX4)."""
+        f = self._multi.get(msg_id)
+        return f() if f is not None else [self._table[msg_id]()]
 
     # -- helpers ---------------------------------------------------------------------------
     @property
@@ -89,7 +107,7 @@ class Builder:
     def heartbeat(self):
         fc = self.fc
         return mav.MAVLink_heartbeat_message(
-            mav.MAV_TYPE_QUADROTOR, mav.MAV_AUTOPILOT_PX4, fc.base_mode, fc.custom_mode,
+            self._mav_type, mav.MAV_AUTOPILOT_PX4, fc.base_mode, fc.custom_mode,
             fc.system_status, 3)
 
     def sys_status(self):
@@ -175,15 +193,27 @@ class Builder:
             int(veh.battery_current * 100), -1, -1, int(round(veh.battery_remaining * 100)))
 
     def servo_output_raw(self):
-        pwm = self.veh.pwm_us()
-        return mav.MAVLink_servo_output_raw_message(
-            self.t_us & 0xFFFFFFFF, 0, pwm[0], pwm[1], pwm[2], pwm[3], 0, 0, 0, 0)
+        """One output per rotor, in ``[[rotor]]`` order (servo1..16; unused outputs 0)."""
+        pwm = list(self.veh.pwm_us())[:16]
+        pwm += [0] * (16 - len(pwm))
+        return mav.MAVLink_servo_output_raw_message(self.t_us & 0xFFFFFFFF, 0, *pwm)
 
     def esc_status(self):
-        rpm = self.veh.rotor_rpm()
+        return self.esc_status_all()[0]
+
+    def esc_status_all(self) -> list:
+        """ESC_STATUS with index 0, 4, 8 …: four ESCs each (PX4's batches), unused slots 0."""
+        rpm = [int(x) for x in self.veh.rotor_rpm()]
+        n = len(rpm)
         v = self.veh.battery_voltage
-        a = self.veh.battery_current / 4.0
-        return mav.MAVLink_esc_status_message(0, self.t_us, [int(x) for x in rpm], [v] * 4, [a] * 4)
+        a = self.veh.battery_current / n
+        out = []
+        for i in range(0, n, 4):
+            m = len(rpm[i:i + 4])
+            pad = [0] * (4 - m)
+            out.append(mav.MAVLink_esc_status_message(i, self.t_us, rpm[i:i + 4] + pad, [v] * m + [0.0] * (4 - m),
+                                                      [a] * m + [0.0] * (4 - m)))
+        return out
 
     def attitude_target(self):
         q, rates, thrust = self.fc.attitude_target

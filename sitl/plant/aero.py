@@ -1,24 +1,37 @@
 """Aerodynamic and rotor terms, as reference functions (the plants inline the same formulas in
 their hot right-hand sides; ``tests/sitl/test_plant.py`` checks they agree).
 
-- Drag: linear (Table 2's Φ, eq. 1 with the DESIGN §6 velocity reading) plus quadratic parasitic
-  drag, both per world axis against the air-relative velocity v_a = v − wind:
-  F = −Φ ⊙ v_a − c ⊙ |v_a| ⊙ v_a.
+- Drag against the air-relative velocity v_a = v − wind: linear per world axis (Table 2's Φ,
+  eq. 1 with the DESIGN §6 velocity reading), plus quadratic parasitic drag in *body* axes,
+  F = −Φ ⊙ v_a − R (c ⊙ (‖v_a‖ v_b)), v_b = Rᵀ v_a (issue 12 item 7: the former per-world-axis
+  |v| v made 1.25 N heading north and 0.88 N heading north-east at 5 m/s; this is
+  heading-invariant, as a symmetric airframe is).
 - Rotational damping: τ = −Φ_rot ⊙ ω (body).
-- Rotor gyroscopic torque: τ = −ω × h_r, h_r = (0, 0, I_r Σ s_i Θ_i) along body z; in FRD the
-  counter-clockwise rotors (1, 3, seen from above) spin about −z, so h_z = I_r (−Θ1 + Θ2 − Θ3 + Θ4).
+- Rotor gyroscopic torque: τ = −ω × h_r, h_r = (0, 0, h_z) along body z; in FRD a
+  counter-clockwise rotor (seen from above) spins about −z: h_z = −I_r Σ s_i Θ_i, s_i = +1 ccw.
 """
 
 from __future__ import annotations
 
+import math
 from typing import Sequence
+
+from sitl.plant.base import rotate_f, rotate_inv_f
 
 __all__ = ["drag_force", "rotational_damping", "gyro_torque_frd", "rotor_momentum_frd"]
 
 
-def drag_force(v_air: Sequence[float], linear: Sequence[float], quadratic: Sequence[float]) -> tuple:
-    """Drag force [N] per world axis from air-relative velocity [m/s]."""
-    return tuple(-l * v - c * abs(v) * v for v, l, c in zip(v_air, linear, quadratic))
+def drag_force(v_air: Sequence[float], linear: Sequence[float], quadratic: Sequence[float],
+               q: Sequence[float] = (1.0, 0.0, 0.0, 0.0)) -> tuple:
+    """Drag force [N], world NED, from air-relative velocity [m/s] NED and attitude q FRD→NED.
+
+    ``linear`` per world axis [N·s/m]; ``quadratic`` per body FRD axis [N·s²/m²].
+    """
+    vb = rotate_inv_f(*q, *v_air)
+    s = math.sqrt(sum(v * v for v in v_air))
+    fb = tuple(-c * s * v for c, v in zip(quadratic, vb))
+    fq = rotate_f(*q, *fb)
+    return tuple(-l * v + f for v, l, f in zip(v_air, linear, fq))
 
 
 def rotational_damping(omega: Sequence[float], rotational: Sequence[float]) -> tuple:
@@ -26,10 +39,11 @@ def rotational_damping(omega: Sequence[float], rotational: Sequence[float]) -> t
     return tuple(-c * w for w, c in zip(omega, rotational))
 
 
-def rotor_momentum_frd(omegas: Sequence[float], rotor_inertia: float) -> float:
-    """Rotors' angular momentum along body z FRD [N·m·s] ("+" layout, 1 and 3 counter-clockwise)."""
-    w1, w2, w3, w4 = omegas
-    return rotor_inertia * (-w1 + w2 - w3 + w4)
+def rotor_momentum_frd(omegas: Sequence[float], rotor_inertia: float,
+                       spins: Sequence[float] = (1.0, -1.0, 1.0, -1.0)) -> float:
+    """Rotors' angular momentum along body z FRD [N·m·s]; ``spins`` +1 counter-clockwise
+    (default: the "+" layout, 1 and 3 counter-clockwise)."""
+    return -rotor_inertia * sum(s * w for s, w in zip(spins, omegas))
 
 
 def gyro_torque_frd(omega_frd: Sequence[float], h_z: float) -> tuple[float, float, float]:

@@ -5,7 +5,8 @@
     \\dot p = v, \\quad m \\dot v = m g e_3 + R(q)(0, 0, −T) + F_{drag}(v − w) + δ_a, \\quad
     \\dot q = ½ q ⊗ (0, ω), \\quad J \\dot ω = τ − ω × Jω − ω × h_r − Φ_{rot} ω + δ_b
 
-State layout: ``integrate.QUAT_LAYOUT``. Drag per world axis (``aero.drag_force``, inlined).
+State layout: ``integrate.QUAT_LAYOUT``. Drag: linear per world axis, quadratic in body axes,
+heading-invariant (``aero.drag_force``, inlined).
 
 Ground contact: a flat pad at p_d = 0 (the initial altitude), a stiff non-penetration
 constraint applied after each step, not a spring (no bounce, no sinking): when the vehicle is at
@@ -33,7 +34,7 @@ class QuadRigidBody:
     ----------
     mass : float [kg]
     inertia : (Jx, Jy, Jz) [kg·m²], diagonal, FRD
-    drag_linear, drag_quadratic : (3,) [N·s/m], [N·s²/m²], world axes
+    drag_linear : (3,) [N·s/m], world axes; drag_quadratic : (3,) [N·s²/m²], body FRD axes
     drag_rotational : (3,) [N·m·s/rad], body
     disturbance : object with ``ned_frd(t) -> (δa NED [N], δb FRD [N·m])`` or None
     ground : bool; friction : float μ
@@ -85,9 +86,17 @@ class QuadRigidBody:
             _, _, _, vn, ve, vd, qw, qx, qy, qz, p, q, r = x
             T, tx, ty, tz, hz, wn, we, wd = u
             an, ae, ad = vn - wn, ve - we, vd - wd
-            fn = -dln * an - cqn * abs(an) * an        # aero.drag_force, inlined
-            fe = -dle * ae - cqe * abs(ae) * ae
-            fd = -dld * ad - cqd * abs(ad) * ad
+            # aero.drag_force, inlined: R = R(q) body → world
+            r00, r01, r02 = 1.0 - 2.0 * (qy * qy + qz * qz), 2.0 * (qx * qy - qw * qz), 2.0 * (qx * qz + qw * qy)
+            r10, r11, r12 = 2.0 * (qx * qy + qw * qz), 1.0 - 2.0 * (qx * qx + qz * qz), 2.0 * (qy * qz - qw * qx)
+            r20, r21, r22 = 2.0 * (qx * qz - qw * qy), 2.0 * (qy * qz + qw * qx), 1.0 - 2.0 * (qx * qx + qy * qy)
+            s = math.sqrt(an * an + ae * ae + ad * ad)
+            bx = -cqn * s * (r00 * an + r10 * ae + r20 * ad)
+            by = -cqe * s * (r01 * an + r11 * ae + r21 * ad)
+            bz = -cqd * s * (r02 * an + r12 * ae + r22 * ad)
+            fn = -dln * an + r00 * bx + r01 * by + r02 * bz
+            fe = -dle * ae + r10 * bx + r11 * by + r12 * bz
+            fd = -dld * ad + r20 * bx + r21 * by + r22 * bz
             if dist is not None:
                 dfn, dfe, dfd, dtx, dty, dtz = dist(t)
                 fn += dfn
@@ -97,10 +106,9 @@ class QuadRigidBody:
                 ty += dty
                 tz += dtz
             # thrust along body −z: world force −T R(q) e3 (third column of R)
-            T2 = T + T
-            fn -= T2 * (qx * qz + qw * qy)
-            fe -= T2 * (qy * qz - qw * qx)
-            fd -= T - T2 * (qx * qx + qy * qy)
+            fn -= T * r02
+            fe -= T * r12
+            fd -= T * r22
             return [vn, ve, vd,
                     fn * im, fe * im, fd * im + g,
                     -0.5 * (qx * p + qy * q + qz * r),

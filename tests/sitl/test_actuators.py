@@ -1,4 +1,6 @@
-"""Mixer (layout, desaturation priority), ESC encoding, motor response, battery sag, ideal inverse."""
+"""ESC encoding, motor response (exact lag, mean ω² over the step), battery sag, chain, ideal actuators.
+
+The allocation (layout, desaturation priority) is the FC's: ``tests/sitl/test_allocation.py``."""
 
 from __future__ import annotations
 
@@ -8,68 +10,11 @@ import numpy as np
 import pytest
 
 from mavlink_defs.vehicle import load_vehicle
-from sitl.actuators import (BatteryModel, EscMotorChain, EscOutput, Mixer, MotorModel,
-                            rotor_speeds_from_wrench)
+import dataclasses
+
+from sitl.actuators import BatteryModel, EscMotorChain, EscOutput, IdealActuators, MotorModel
 
 VEH = load_vehicle("delivery")
-
-
-def mixer():
-    m = VEH.motor
-    return Mixer(k=VEH.k_thrust, b=VEH.b_torque, arm=VEH.arm_length, omega_idle=m.omega_idle,
-                 omega_max=m.omega_max, thrust_max=VEH.limits.thrust_max, torque_max=VEH.limits.torque_max)
-
-
-def test_mixer_is_exact_inverse_without_saturation(rng):
-    mx = mixer()
-    for _ in range(100):
-        c = (*rng.uniform(-0.1, 0.1, 3), rng.uniform(0.4, 0.6))
-        u = mx.mix(*c)
-        assert np.allclose(mx.wrench_from_u(u), c, atol=1e-12)
-        assert not mx.saturated and mx.unallocated == (0.0, 0.0, 0.0, 0.0)
-
-
-def test_mixer_layout_signs():
-    # GIVEN "+" layout (rotor 1 right, 2 front, 3 left, 4 rear; 1, 3 counter-clockwise)
-    mx = mixer()
-    base = mx.mix(0.0, 0.0, 0.0, 0.5)
-    u = mx.mix(0.1, 0.0, 0.0, 0.5)     # roll right-side-down: left rotor (3) up, right (1) down
-    assert u[2] > base[2] and u[0] < base[0] and u[1] == base[1] and u[3] == base[3]
-    u = mx.mix(0.0, 0.1, 0.0, 0.5)     # nose up: front (2) up, rear (4) down
-    assert u[1] > base[1] and u[3] < base[3]
-    u = mx.mix(0.0, 0.0, 0.1, 0.5)     # yaw clockwise from above: counter-clockwise rotors 1, 3 up
-    assert u[0] > base[0] and u[2] > base[2] and u[1] < base[1]
-
-
-def test_mixer_yaw_gives_way_first_roll_kept():
-    # GIVEN high thrust, a roll demand that fits and a yaw demand that does not
-    mx = mixer()
-    u = mx.mix(0.3, 0.0, 1.0, 0.7)
-    ach = mx.wrench_from_u(u)
-    assert ach[0] == pytest.approx(0.3, abs=1e-9)       # roll fully allocated
-    assert 0.0 <= ach[2] < 0.7                          # yaw reduced (1.0 demanded)
-    assert mx.saturated and mx.unallocated[2] > 0.3
-    assert abs(mx.unallocated[0]) < 1e-9
-    assert all(0.0 <= x <= 1.0 for x in u)
-
-
-def test_mixer_shifts_collective_to_keep_roll_at_full_thrust():
-    # GIVEN full thrust + roll: motors would exceed 1 THEN thrust is reduced, roll kept
-    mx = mixer()
-    u = mx.mix(0.4, 0.0, 0.0, 0.95)
-    ach = mx.wrench_from_u(u)
-    assert ach[0] == pytest.approx(0.4, abs=1e-9)
-    assert ach[3] < 0.95 and mx.unallocated[3] > 0.0
-    assert max(u) == pytest.approx(1.0, abs=1e-9)
-
-
-def test_mixer_never_raises_thrust_at_low_throttle():
-    # PX4 airmode disabled: at low throttle roll is cut rather than thrust raised
-    mx = mixer()
-    u = mx.mix(0.8, 0.0, 0.0, 0.1)
-    ach = mx.wrench_from_u(u)
-    assert ach[3] <= 0.1 + 1e-9
-    assert ach[0] < 0.8 and mx.unallocated[0] > 0.0
 
 
 def esc(protocol="pwm"):
@@ -102,19 +47,15 @@ def test_esc_dshot600_is_11_bit():
 def test_thrust_curve_compensation_linearises_thrust(fac):
     # FC-side THR_MDL_FAC inverse ∘ motor thrust curve = identity (within 1 µs quantisation)
     e = EscOutput(protocol="pwm", pwm_min_us=1000, pwm_max_us=2000, spin_min=0.1, thrust_curve=fac)
-    m = MotorModel(omega_idle=150.0, omega_max=1000.0, tau_up=0.03, tau_down=0.045, kv=79.4,
-                   spin_min=0.1, thrust_curve=fac, dt=1e-3)
+    m = MotorModel([VEH.motor], [dataclasses.replace(VEH.esc, spin_min=0.1, thrust_curve=fac)], dt=1e-3)
     for u in np.linspace(0.0, 1.0, 21):
         w = m.speed_from_throttle(e.decode(e.encode(u, True)))
         frac = (w * w - 150.0 ** 2) / (1000.0 ** 2 - 150.0 ** 2)
         assert frac == pytest.approx(u, abs=4e-3)       # 1 µs of 900 µs, times the curve slope ≤ 2
 
 
-def motor():
-    m = VEH.motor
-    return MotorModel(omega_idle=m.omega_idle, omega_max=m.omega_max, tau_up=m.tau_up_s,
-                      tau_down=m.tau_down_s, kv=m.kv_rad_per_volt, spin_min=VEH.esc.spin_min,
-                      thrust_curve=VEH.esc.thrust_curve, dt=1e-3)
+def motor(**kw):
+    return MotorModel([dataclasses.replace(VEH.motor, **kw)] * 4, [VEH.esc] * 4, dt=1e-3)
 
 
 def test_motor_step_time_constants_up_and_down():
@@ -132,6 +73,27 @@ def test_motor_step_time_constants_up_and_down():
     frac_down = (800.0 - mo.omega[0]) / 600.0
     assert frac_down == pytest.approx(1 - math.exp(-VEH.motor.tau_up_s / VEH.motor.tau_down_s), abs=1e-9)
     assert frac_down < 1 - math.exp(-1)                                 # slower spinning down
+
+
+@pytest.mark.parametrize("lag", ["speed", "thrust"])
+def test_motor_mean_omega_squared_is_the_step_average(lag):
+    # GIVEN a rotor speeding up from 300 to 900 rad/s over one 1 ms step (τ = 30 ms)
+    # WHEN it steps THEN omega_sq_mean is the time average of ω² over the step (fine quadrature),
+    # not the end-of-step ω² (that held value made each thrust change arrive h/2 early)
+    mo = motor(lag=lag)
+    mo.omega = [300.0] * 4
+    mo.target = [900.0] * 4
+    mo.step(12.6)
+    tau, h = VEH.motor.tau_up_s, 1e-3
+    s = np.linspace(0.0, h, 20001)
+    if lag == "speed":
+        w2 = (900.0 + (300.0 - 900.0) * np.exp(-s / tau)) ** 2
+    else:
+        w2 = 900.0 ** 2 + (300.0 ** 2 - 900.0 ** 2) * np.exp(-s / tau)
+    mean = np.trapezoid(w2, s) / h
+    assert mo.omega_sq_mean[0] == pytest.approx(mean, rel=1e-9)
+    assert mo.omega[0] ** 2 == pytest.approx(w2[-1], rel=1e-9)
+    assert abs(mo.omega[0] ** 2 - mean) > 1e-3 * mean          # the end value is measurably different
 
 
 def test_motor_speed_capped_by_battery_voltage():
@@ -164,11 +126,11 @@ def test_battery_sag_and_state_of_charge():
 
 
 def test_chain_esc_zero_order_hold_at_400_hz():
-    ch = EscMotorChain(VEH, k_true=VEH.k_thrust, b_true=VEH.b_torque, dt=1e-3)
+    ch = EscMotorChain(VEH, rotors_true=VEH.rotor, dt=1e-3)
     latched = 0
     last = None
     for n in range(1000):
-        ch.update(0.0, 0.0, 0.0, 0.2 + 0.005 * (n % 100), True, n)   # input changes every step
+        ch.update((0.2 + 0.005 * (n % 100),) * 4, True, n)   # input changes every step
         if ch.outputs != last:
             latched += 1
             last = ch.outputs
@@ -177,9 +139,9 @@ def test_chain_esc_zero_order_hold_at_400_hz():
 
 
 def test_chain_battery_sag_lowers_attainable_speed():
-    ch = EscMotorChain(VEH, k_true=VEH.k_thrust, b_true=VEH.b_torque, dt=1e-3)
+    ch = EscMotorChain(VEH, rotors_true=VEH.rotor, dt=1e-3)
     for n in range(500):
-        ch.update(0.0, 0.0, 0.0, 1.0, True, n)
+        ch.update((1.0,) * 4, True, n)
         ch.after_step(1e-3)
     v = ch.battery.voltage
     assert v < 12.6 - 0.5                                           # heavy current sags the pack
@@ -187,13 +149,39 @@ def test_chain_battery_sag_lowers_attainable_speed():
     assert max(ch.rotor_omega) == pytest.approx(VEH.motor.kv_rad_per_volt * v, rel=1e-2)
 
 
-def test_ideal_inverse_of_eqs_2_to_5():
+def _old_ideal_speeds(T, tx, ty, tz, k, b, l):
+    """The former ``rotor_speeds_from_wrench``: eqs. 2–5 ("+" layout, z up) inverted, clipped at 0."""
+    A, R, P, Y = T / k, tx / (k * l), -ty / (k * l), -tz / b
+    s13, s24 = 0.5 * (A - Y), 0.5 * (A + Y)
+    s = (0.5 * (s13 - R), 0.5 * (s24 - P), 0.5 * (s13 + R), 0.5 * (s24 + P))
+    return tuple(math.sqrt(max(x, 0.0)) for x in s)
+
+
+def test_paper_ideal_actuators_match_the_former_eqs_2_to_5_formulas(rng):
+    # GIVEN the paper vehicle (ideal actuators, "+" layout) and the FC's allocation of it
+    # WHEN random normalised wrenches go through allocation → IdealActuators
+    # THEN the applied wrench is the commanded one and the rotor speeds and gyroscopic momentum
+    #      are those of the former hand-unrolled eqs. 2–5 code (the physics did not change)
+    from sitl.fc.allocation import allocator_for_vehicle
+    v = load_vehicle("paper")
+    lim = v.limits
+    al = allocator_for_vehicle(v)
+    act = IdealActuators(rotors_true=v.rotor, thrust_max=lim.thrust_max, rotor_inertia=v.rotor_inertia)
     k, b, l = 9.56e-6, 1.14e-7, 0.2
-    w = (700.0, 720.0, 690.0, 710.0)
-    s = [x * x for x in w]
-    T = k * sum(s)
-    tx, ty, tz = k * l * (s[2] - s[0]), k * l * (s[1] - s[3]), b * (s[0] + s[2] - s[1] - s[3])
-    assert np.allclose(rotor_speeds_from_wrench(T, tx, ty, tz, k=k, b=b, arm=l), w, rtol=1e-9)
-    # infeasible yaw: clipped at zero speed, never NaN
-    r = rotor_speeds_from_wrench(19.6, 0.0, 0.0, 1.8, k=k, b=b, arm=l)
-    assert min(r) == 0.0 and all(math.isfinite(x) for x in r)
+    for _ in range(200):
+        c = [*rng.uniform(-0.02, 0.02, 3), rng.uniform(0.05, 0.2)]
+        act.update(al.allocate(c).u, True)
+        T, tx, ty, tz = c[3] * lim.thrust_max, *(np.multiply(c[:3], lim.torque_max))
+        assert (act.thrust, act.tx, act.ty, act.tz) == pytest.approx((T, tx, ty, tz), rel=1e-12, abs=1e-12)
+        w = _old_ideal_speeds(T, tx, ty, tz, k, b, l)
+        assert act.rotor_omega == pytest.approx(w, rel=1e-9)
+        assert act.h_rotor == pytest.approx(v.rotor_inertia * (-w[0] + w[1] - w[2] + w[3]), rel=1e-9, abs=1e-15)
+
+
+def test_ideal_infeasible_yaw_clips_rotor_speed_at_zero():
+    from sitl.fc.allocation import allocator_for_vehicle
+    v = load_vehicle("paper")
+    act = IdealActuators(rotors_true=v.rotor, thrust_max=v.limits.thrust_max, rotor_inertia=v.rotor_inertia)
+    act.update(allocator_for_vehicle(v).allocate([0.0, 0.0, 1.8 / 200.0, 19.6 / 200.0]).u, True)
+    assert min(act.rotor_omega) == 0.0 and all(math.isfinite(x) for x in act.rotor_omega)
+    assert act.tz == pytest.approx(1.8, rel=1e-12)                 # the wrench is still applied as commanded

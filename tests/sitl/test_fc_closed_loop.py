@@ -30,8 +30,8 @@ class Sim:
         for k in range(int(round(T / dt))):
             if self.stream is not None and k % 10 == 0:
                 self.stream(veh.t)
-            u = fc.update(veh.t, dt, veh.estimate())
-            veh.step(u, fc.armed)
+            fc.update(veh.t, dt, veh.estimate())
+            veh.step(fc.motor_cmd, fc.armed)
             if k % 100 == 0:
                 fc.set_battery(veh.battery_voltage / 3.0, veh.battery_remaining)
             if until is not None and until():

@@ -14,6 +14,7 @@ from mavlink_defs import frames
 from mavlink_defs.config import ConfigError
 from mavlink_defs.scenario import load_scenario
 from sitl.config import load_sitl_config, sitl_config_from_mapping
+from sitl.fc.allocation import allocator_for_vehicle
 from sitl.plant.base import GRAVITY
 from sitl.vehicle import Estimate, SimVehicle
 
@@ -39,6 +40,11 @@ def airborne(name: str, **extra) -> SimVehicle:
     return make(name, **merge(merge(CALM, {"ground": False, "initial": {"position_enu": [0.0, 0.0, 10.0],
                                                                        "euler_enu": [0.0, 0.0, 0.0],
                                                                        "armed": True}}), extra))
+
+
+def wstep(v: SimVehicle, c, armed: bool = True) -> None:
+    """One step with a normalised wrench, allocated as the FC does (nominal vehicle)."""
+    v.step(allocator_for_vehicle(v.vehicle).allocate(list(c)).u, armed)
 
 
 def hover_norm(v: SimVehicle) -> float:
@@ -97,7 +103,7 @@ def test_frd_torque_signs(name, axis):
     c[3] = hover_norm(v)
     c[axis] = 0.02 if name == "delivery" else 0.005
     for _ in range(200):
-        v.step(c, True)
+        wstep(v, c)
     tr = v.truth()
     R = frames.matrix_from_quat(tr["q"])
     assert tr["omega_frd"][axis] > 0.0
@@ -111,7 +117,7 @@ def test_frd_torque_signs(name, axis):
 
 def test_rotor_speed_signs_and_eqs_2_to_5():
     v = airborne("delivery")
-    w0 = math.sqrt(v.mass * GRAVITY / (4 * v.k_true))
+    w0 = math.sqrt(v.mass * GRAVITY / (4 * v.rotors_true[0].k))
     for rotors, axis in (((w0, w0, w0 + 20, w0), 0), ((w0, w0 + 20, w0, w0), 1), ((w0 + 20, w0, w0 + 20, w0), 2)):
         v = airborne("delivery")
         for _ in range(50):
@@ -157,7 +163,7 @@ def test_drop_lands_without_bounce_or_sinking():
 def test_takeoff_leaves_the_ground():
     v = make("delivery", **CALM)
     for _ in range(1500):
-        v.step(np.array([0.0, 0.0, 0.0, 0.8]), True)
+        wstep(v, [0.0, 0.0, 0.0, 0.8])
     assert not v.on_ground and v.truth()["p_ned"][2] < -0.3
 
 
@@ -171,11 +177,11 @@ def test_euler_plant_ground_contact():
 
 
 # ----------------------------------------------------------------------------------- actuator path
-def test_delivery_hover_through_mixer_esc_motor():
+def test_delivery_hover_through_allocation_esc_motor():
     v = airborne("delivery")
     c = np.array([0.0, 0.0, 0.0, hover_norm(v)])
     for _ in range(3000):
-        v.step(c, True)
+        wstep(v, c)
     tr = v.truth()
     assert max(abs(x) for x in tr["v_ned"]) < 0.05     # 1 µs PWM quantisation ≈ 0.1 % thrust
     assert np.allclose(v.estimate().accel_frd, (0, 0, -GRAVITY), atol=0.02)
@@ -188,9 +194,9 @@ def test_disarm_spins_rotors_down_and_outputs_pwm_min():
     v = airborne("delivery")
     c = np.array([0.0, 0.0, 0.0, hover_norm(v)])
     for _ in range(500):
-        v.step(c, True)
+        wstep(v, c)
     for _ in range(1000):
-        v.step(c, False)
+        wstep(v, c, False)
     assert max(v.truth()["rotor_omega"]) < 1e-3       # τ_down = 45 ms: e^(−22) of hover speed
     assert v.pwm_us() == (1000, 1000, 1000, 1000)
 
@@ -215,11 +221,19 @@ def test_non_finite_input_is_a_zero_wrench(name, bad):
     assert all(math.isfinite(x) for x in ta["p_ned"] + ta["q"])
 
 
-def test_out_of_range_input_is_clipped():
-    a, b = airborne("paper"), airborne("paper")
-    a.step(np.array([5.0, 0.0, 0.0, 3.0]), True)
+def test_out_of_range_motor_command_is_clipped():
+    a, b = airborne("delivery"), airborne("delivery")
+    a.step(np.array([5.0, -1.0, 0.0, 3.0]), True)
     b.step(np.array([1.0, 0.0, 0.0, 1.0]), True)
     assert a.truth() == b.truth()
+
+
+def test_ideal_motor_commands_are_not_clipped():
+    # the paper's ideal actuators apply the commanded wrench as is: rotor thrusts may exceed f_ref
+    a, b = airborne("paper"), airborne("paper")
+    a.step(np.array([1.5, 0.0, 0.0, 0.0]), True)
+    b.step(np.array([1.0, 0.0, 0.0, 0.0]), True)
+    assert a.truth()["thrust"] == pytest.approx(1.5 * b.truth()["thrust"], rel=1e-12)
 
 
 # ---------------------------------------------------------------------------------- determinism
@@ -228,7 +242,7 @@ def test_same_seed_same_trajectory():
         v = make("delivery", seed=seed, initial={"position_enu": [0.0, 0.0, 5.0]}, ground=False)
         out = []
         for i in range(2000):
-            v.step(np.array([0.01, -0.01, 0.0, 0.55]), True)
+            wstep(v, [0.01, -0.01, 0.0, 0.55])
             if i % 100 == 0:
                 out.append((v.truth()["p_ned"], v.estimate().p_ned.tolist()))
         return out
@@ -309,9 +323,9 @@ def test_truth_is_json_and_complete():
     json.dumps(tr, allow_nan=False)
     for k in ("p_ned", "v_ned", "q", "omega_frd", "euler_ned", "force_dist_ned", "torque_dist_frd", "wind_ned",
               "rotor_omega", "motor_cmd", "pwm_us", "battery_v", "battery_a", "battery_soc", "mass",
-              "saturated", "unallocated"):
+              "saturated"):
         assert k in tr
-    assert len(tr["rotor_omega"]) == len(tr["unallocated"]) == 4
+    assert len(tr["rotor_omega"]) == len(tr["motor_cmd"]) == len(tr["pwm_us"]) == 4
     assert 0.0 <= v.battery_remaining <= 1.0
 
 
