@@ -62,7 +62,7 @@ class EscMotorChain:
         self._esc_k = -1
         self.outputs = [e.encode(0.0, False) for e in self.esc]
         self._S = [tuple(c) for c in geometry.speed_effectiveness(rotors_true).T.tolist()]
-        self._spin = [geometry.spin_sign(r.spin) for r in rotors_true]
+        self._spins = [geometry.spin_sign(r.spin) for r in rotors_true]
         self._ir = float(vehicle.rotor_inertia)
         self._bel = [r.b / m.efficiency for r, m in zip(rotors_true, motors)]
         self._k = [r.k for r in rotors_true]
@@ -88,12 +88,21 @@ class EscMotorChain:
             o = [e.encode(x, armed) for e, x in zip(self.esc, u)]
             self.outputs = o
             self.motor.set_targets([e.decode(v) for e, v in zip(self.esc, o)])
+        self._spin()
+
+    def update_speed_targets(self, omega_cmd: Sequence[float]) -> None:
+        """Test API: rotor speed commands (n,) [rad/s] straight to the motors (no ESC), one step."""
+        self.motor.target = [float(w) for w in omega_cmd]
+        self._spin()
+
+    def _spin(self) -> None:
+        """Motors over this step, then the rotor forces from the mean ω² of the step."""
         mot = self.motor
         mot.step(self.battery.voltage)
         for i in self.failed:                           # failed motors make no thrust (issue 6 event)
             mot.omega[i - 1] = mot.omega_sq_mean[i - 1] = mot.omega_mean[i - 1] = 0.0
         T = tx = ty = tz = h = 0.0
-        for (sx, sy, sz, st), s2, wm, sp in zip(self._S, mot.omega_sq_mean, mot.omega_mean, self._spin):
+        for (sx, sy, sz, st), s2, wm, sp in zip(self._S, mot.omega_sq_mean, mot.omega_mean, self._spins):
             tx += sx * s2
             ty += sy * s2
             tz += sz * s2

@@ -24,8 +24,7 @@ without bounds or desaturation: the commanded wrench is applied as is (DESIGN §
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Sequence
+from typing import NamedTuple, Sequence
 
 import numpy as np
 
@@ -35,10 +34,10 @@ __all__ = ["ControlAllocator", "AllocationResult", "allocator_for_vehicle"]
 
 _WEAK = 0.2           # PX4: ignore weak actuators when computing a desaturation gain
 _YAW_MARGIN = 0.15    # PX4 MINIMUM_YAW_MARGIN
+_ZERO4 = (0.0, 0.0, 0.0, 0.0)
 
 
-@dataclass(frozen=True, slots=True)
-class AllocationResult:
+class AllocationResult(NamedTuple):
     """u (n,) motor commands; unallocated (4,) demanded − achieved normalised wrench."""
     u: tuple[float, ...]
     unallocated: tuple[float, float, float, float]
@@ -95,8 +94,9 @@ class ControlAllocator:
         M[np.abs(M) < 1e-12 * np.max(np.abs(M))] = 0.0     # pinv round-off, e.g. 1e-17 off-axis terms
         self.n = E.shape[1]
         self._E = E.tolist()
-        self._c0 = [float(x) for x in c0]
+        self._c0 = [0.0 if abs(x) < 1e-12 else float(x) for x in c0]   # round-off of B @ f_idle
         self._cols = [M[:, j].tolist() for j in range(4)]
+        self._rows = [tuple(r) for r in M.tolist()]
         self.bounded = bool(bounded)
         self.airmode = int(airmode)
 
@@ -115,21 +115,24 @@ class ControlAllocator:
 
     def allocate(self, c: Sequence[float]) -> AllocationResult:
         """Allocate normalised [roll, pitch, yaw (−1..1), thrust (0..1)] → u (n,)."""
+        c0 = self._c0
+        d0, d1, d2, d3 = c[0] - c0[0], c[1] - c0[1], c[2] - c0[2], c[3] - c0[3]
         if not self.bounded:
-            return AllocationResult(tuple(self._mix(c, (0, 1, 2, 3))), (0.0, 0.0, 0.0, 0.0), False)
-        u = self._mix(c, (0, 1, 3) if self.airmode < 2 else (0, 1, 2, 3))
+            return AllocationResult(tuple([a * d0 + b * d1 + y * d2 + t * d3 for a, b, y, t in self._rows]),
+                                    _ZERO4, False)
         if self.airmode < 2:
-            yaw = self._cols[2]
-            dy = c[2] - self._c0[2]
-            full = [x + m * dy for x, m in zip(u, yaw)]
-            if all(0.0 <= x <= 1.0 for x in u) and all(0.0 <= x <= 1.0 for x in full):
-                return AllocationResult(tuple(full), (0.0, 0.0, 0.0, 0.0), False)
+            u = [a * d0 + b * d1 + t * d3 for a, b, _, t in self._rows]
+            full = [x + r[2] * d2 for x, r in zip(u, self._rows)]
+            if min(u) >= 0.0 and max(u) <= 1.0 and min(full) >= 0.0 and max(full) <= 1.0:
+                return AllocationResult(tuple(full), _ZERO4, False)   # nothing saturates: every gain is 0
+            yaw, dy = self._cols[2], d2
             self._desaturate_rpt(u)
             for i, m in enumerate(yaw):                 # PX4 mixYaw
                 u[i] += m * dy
             _desaturate(u, yaw, 0.0, 1.0 + _YAW_MARGIN)
             _desaturate(u, self._cols[3], 0.0, 1.0, reduce_only=True)
-        elif not all(0.0 <= x <= 1.0 for x in u):
+        else:
+            u = self._mix(c, (0, 1, 2, 3))
             _desaturate(u, self._cols[3], 0.0, 1.0)
             _desaturate(u, self._cols[2], 0.0, 1.0)
         uc = tuple(0.0 if x < 0.0 else (1.0 if x > 1.0 else x) for x in u)
