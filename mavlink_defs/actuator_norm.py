@@ -2,7 +2,8 @@
 
 controls[0..2] = roll, pitch, yaw torque (body FRD) / torque_max ∈ [−1, 1];
 controls[3] = collective thrust / thrust_max ∈ [0, 1]; controls[4..7] unused (0).
-The limits are the vehicle's declared ``[limits]`` table.
+The limits are ``vehicle.limits``: derived from the rotors (``mavlink_defs.geometry.derived_limits``), or
+declared in ``[limits]`` for ideal actuators (paper).
 """
 
 from __future__ import annotations

@@ -77,7 +77,8 @@ def derived_limits(vehicle) -> tuple[float, tuple[float, float, float]]:
     """msg-139 limits (thrust_max [N], torque_max (3,) [N·m]) from the rotors at full battery.
 
     Without an ``[allocation]`` override: thrust_max = Σ f_max,i and, per torque axis, the
-    largest torque the rotors can make, Σ max(row_i f_max,i, 0) (for "+": 4 k ω², l k ω², 2 b ω²).
+    largest torque the rotors can make in *both* directions, min(Σ max(row_i f_max,i, 0),
+    Σ max(−row_i f_max,i, 0)) (for "+": 4 k ω², l k ω², 2 b ω²), so ±1 is reachable either way.
     With PX4 CA geometry: the physical wrench one unit of normalised control makes through the
     FC's PX4-normalised mix on the (nominal) plant rotors — the meaning PX4 gives its
     normalised torque and thrust setpoints.
@@ -88,5 +89,5 @@ def derived_limits(vehicle) -> tuple[float, tuple[float, float, float]]:
         W = B @ px4_normalized_mix(ca_effectiveness(vehicle.allocation.rotor))
         d = np.abs(np.diag(W))
         return float(d[3]), (float(d[0]), float(d[1]), float(d[2]))
-    tq = np.sum(np.clip(B[0:3], 0.0, None), axis=1)
+    tq = np.minimum(np.sum(np.clip(B[0:3], 0.0, None), axis=1), np.sum(np.clip(-B[0:3], 0.0, None), axis=1))
     return float(np.sum(fmax)), (float(tq[0]), float(tq[1]), float(tq[2]))

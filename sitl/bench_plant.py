@@ -1,7 +1,7 @@
 """Plant benchmark: ``python -m sitl.bench_plant`` prints the cost of ``SimVehicle.step``.
 
 The delivery vehicle hovers 2 m up for ≥ 10 s of sim time at 1 kHz with the scenario's noise,
-wind (steady + Dryden) and disturbances on, held by a small PD loop written here (not timed).
+wind (steady + Dryden) and disturbances on, held by a small PD loop written here and the FC's allocation (neither timed).
 Each ``step`` is timed on its own (``perf_counter_ns``); medians and p99 are quoted per repeat,
 then the median over repeats, since these machines are shared. Also printed: ``estimate()`` and
 ``truth()`` costs, the real-time factor of ``step`` alone and of ``step`` + ``estimate`` (what the
@@ -19,6 +19,7 @@ import numpy as np
 
 from mavlink_defs.scenario import load_scenario
 from sitl.config import sitl_config_from_mapping
+from sitl.fc.allocation import allocator_for_vehicle
 from sitl.plant.base import GRAVITY
 from sitl.vehicle import SimVehicle
 
@@ -62,12 +63,13 @@ def _hover_controller(v: SimVehicle):
 
 def _time_steps(v: SimVehicle, n: int) -> tuple[list, list]:
     ctrl = _hover_controller(v)
+    alloc = allocator_for_vehicle(v.vehicle)        # the FC's allocation, not timed (as the controller)
     pc = time.perf_counter_ns
     t_step, t_est = [], []
     for i in range(n):
-        c = ctrl()
+        u = alloc.allocate(ctrl()).u
         t0 = pc()
-        v.step(c, True)
+        v.step(u, True)
         t1 = pc()
         v.estimate()
         t2 = pc()

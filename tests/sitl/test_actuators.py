@@ -4,14 +4,13 @@ The allocation (layout, desaturation priority) is the FC's: ``tests/sitl/test_al
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
 import pytest
 
 from mavlink_defs.vehicle import load_vehicle
-import dataclasses
-
 from sitl.actuators import BatteryModel, EscMotorChain, EscOutput, IdealActuators, MotorModel
 
 VEH = load_vehicle("delivery")

@@ -9,7 +9,7 @@ import pytest
 
 from mavlink_defs import geometry
 from mavlink_defs.config import ConfigError
-from mavlink_defs.vehicle import load_vehicle
+from mavlink_defs.vehicle import VEHICLE_DIR, load_vehicle
 from sitl.fc.allocation import ControlAllocator, allocator_for_vehicle
 
 LAYOUTS = ["delivery", "delivery_x", "delivery_hex"]
@@ -40,9 +40,9 @@ def test_derived_limits_are_the_former_hand_written_ones():
 
 
 def test_esc_motor_vehicle_rejects_hand_written_limits(tmp_path):
-    src = (geometry.__file__.rsplit("/", 1)[0]) + "/data/vehicles/delivery.toml"
+    src = VEHICLE_DIR / "delivery.toml"
     p = tmp_path / "v.toml"
-    p.write_text(open(src).read() + "\n[limits]\nthrust_max = 40.0\ntorque_max = [2.0, 2.0, 0.3]\n")
+    p.write_text(src.read_text() + "\n[limits]\nthrust_max = 40.0\ntorque_max = [2.0, 2.0, 0.3]\n")
     with pytest.raises(ConfigError, match="derived from the rotors"):
         load_vehicle(p)
 
@@ -137,3 +137,29 @@ def test_px4_sih_limits_are_what_unit_commands_make_on_sih():
     assert lim.torque_max[0] == pytest.approx(0.2 * 9.56 * 4 / np.sqrt(2), rel=1e-9)
     assert lim.torque_max[2] == pytest.approx(4 * 0.114, rel=1e-9)
     assert lim.thrust_max == pytest.approx(4 * 9.56, rel=1e-9)
+
+
+def _with_named_motor(tmp_path, ref: str):
+    """delivery.toml with rotor 1 on a weaker [motors.weak] (ω_max 900 rad/s), referenced by ``ref``."""
+    s = (VEHICLE_DIR / "delivery.toml").read_text()
+    s = s.replace('spin = "ccw"\nk = 9.56e-6                       # N·s²   Table 2',
+                  f'spin = "ccw"\nmotor = "{ref}"\nk = 9.56e-6', 1)
+    s += ("\n[motors.weak]\nomega_max = 900.0\nomega_idle = 150.0\ntau_up_s = 0.03\ntau_down_s = 0.045\n"
+          "kv_rad_per_volt = 71.4\n")
+    p = tmp_path / "v.toml"
+    p.write_text(s)
+    return p
+
+
+def test_rotor_references_a_named_motor_table(tmp_path):
+    # GIVEN rotor 1 on a weaker motor  THEN  it is that rotor's motor, and the derived limits follow
+    v = load_vehicle(_with_named_motor(tmp_path, "weak"))
+    assert v.rotor[0].motor == "weak" and v.rotor_motor(0).omega_max == 900.0
+    assert v.rotor_motor(1) is v.motor
+    assert v.limits.thrust_max == pytest.approx(9.56e-6 * (3 * 1000.0 ** 2 + 900.0 ** 2), rel=1e-12)
+    assert v.limits.torque_max[0] == pytest.approx(0.2 * 9.56e-6 * 900.0 ** 2, rel=1e-12)   # roll left: rotor 1
+    from sitl.actuators import EscMotorChain
+    ch = EscMotorChain(v, rotors_true=v.rotor, dt=1e-3)
+    assert ch.motor.omega_max == [900.0, 1000.0, 1000.0, 1000.0]
+    with pytest.raises(ConfigError, match=r"rotor\[0\].motor"):
+        load_vehicle(_with_named_motor(tmp_path, "missing"))
