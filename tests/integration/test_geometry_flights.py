@@ -28,8 +28,9 @@ def _fly(tmp_path, scenario, mode, log=True):
     return p, json.loads(out.read_text()), mcap
 
 
-@pytest.mark.parametrize("mode", ["actuator", "attitude"])
-@pytest.mark.parametrize("scenario", ["delivery_x", "delivery_hex"])
+# (delivery_hex, attitude) is flown, with its recording, by the six-ESC test below
+@pytest.mark.parametrize(("scenario", "mode"), [("delivery_x", "actuator"), ("delivery_x", "attitude"),
+                                                ("delivery_hex", "actuator")])
 def test_delivery_mission_completes_on_x_quad_and_hexacopter(tmp_path, scenario, mode):
     # GIVEN the delivery mission on another airframe  WHEN flown over UDP  THEN it completes and tracks
     p, r, _ = _fly(tmp_path, scenario, mode, log=False)
@@ -41,6 +42,8 @@ def test_delivery_mission_completes_on_x_quad_and_hexacopter(tmp_path, scenario,
 def test_hexacopter_recording_shows_six_esc_channels_and_hexarotor(tmp_path):
     p, r, mcap = _fly(tmp_path, "delivery_hex", "attitude")
     assert p.returncode == 0 and r["completed"], p.stdout + p.stderr
+    for ax in ("x", "y", "z"):
+        assert r["metrics"][ax]["rmse"] < 0.1, (ax, r["metrics"][ax])
     esc = [d for _, _, d in iter_json(mcap, "/mavlink/sitl/ESC_STATUS")]
     assert {d["index"] for d in esc} == {0, 4}                       # PX4: one message per four ESCs
     flying = [d for d in esc if d["index"] == 4 and d["rpm"][0] > 1000]
