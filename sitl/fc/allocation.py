@@ -44,21 +44,23 @@ class AllocationResult(NamedTuple):
     saturated: bool
 
 
-def _gain(vec: list, u: list, umin: float, umax: float) -> float:
+def _gain(vec: list, u: list, umin: float, umax: float, weak: float = _WEAK) -> float:
     """PX4 ``computeDesaturationGain``: the shift along ``vec`` that best unsaturates ``u``."""
     k_min = 0.0
     k_max = 0.0
     for v, x in zip(vec, u):
-        if -_WEAK < v < _WEAK:
+        if -weak < v < weak:
             continue
         if x < umin:
             k = (umin - x) / v
-            k_min = min(k_min, k)
-            k_max = max(k_max, k)
-        if x > umax:
+        elif x > umax:
             k = (umax - x) / v
-            k_min = min(k_min, k)
-            k_max = max(k_max, k)
+        else:
+            continue
+        if k < k_min:
+            k_min = k
+        if k > k_max:
+            k_max = k
     return k_min + k_max
 
 
@@ -68,11 +70,11 @@ def _desaturate(u: list, vec: list, umin: float, umax: float, reduce_only: bool 
     g = _gain(vec, u, umin, umax)
     if reduce_only and g > 0.0:
         return
-    for i, v in enumerate(vec):
-        u[i] += g * v
+    if g != 0.0:
+        u[:] = [x + g * v for x, v in zip(u, vec)]
     g = 0.5 * _gain(vec, u, umin, umax)
-    for i, v in enumerate(vec):
-        u[i] += g * v
+    if g != 0.0:
+        u[:] = [x + g * v for x, v in zip(u, vec)]
 
 
 class ControlAllocator:
@@ -98,7 +100,18 @@ class ControlAllocator:
         self._cols = [M[:, j].tolist() for j in range(4)]
         self._rows = [tuple(r) for r in M.tolist()]
         self.bounded = bool(bounded)
-        self.airmode = int(airmode)
+        self._airmode = int(airmode)
+        self._last: tuple = (None, None)    # (input, result): the FC repeats its output, e.g. landed at idle
+
+    @property
+    def airmode(self) -> int:
+        """MC_AIRMODE 0, 1 or 2."""
+        return self._airmode
+
+    @airmode.setter
+    def airmode(self, value: int) -> None:
+        self._airmode = int(value)
+        self._last = (None, None)
 
     def wrench(self, u: Sequence[float]) -> list:
         """Normalised wrench (4,) the (FC's model of the) vehicle makes with commands ``u``."""
@@ -115,12 +128,20 @@ class ControlAllocator:
 
     def allocate(self, c: Sequence[float]) -> AllocationResult:
         """Allocate normalised [roll, pitch, yaw (−1..1), thrust (0..1)] → u (n,)."""
+        key = tuple(c)
+        if key == self._last[0]:
+            return self._last[1]
+        r = self._allocate(key)
+        self._last = (key, r)
+        return r
+
+    def _allocate(self, c: tuple) -> AllocationResult:
         c0 = self._c0
         d0, d1, d2, d3 = c[0] - c0[0], c[1] - c0[1], c[2] - c0[2], c[3] - c0[3]
         if not self.bounded:
             return AllocationResult(tuple([a * d0 + b * d1 + y * d2 + t * d3 for a, b, y, t in self._rows]),
                                     _ZERO4, False)
-        if self.airmode < 2:
+        if self._airmode < 2:
             u = [a * d0 + b * d1 + t * d3 for a, b, _, t in self._rows]
             full = [x + r[2] * d2 for x, r in zip(u, self._rows)]
             if min(u) >= 0.0 and max(u) <= 1.0 and min(full) >= 0.0 and max(full) <= 1.0:
@@ -142,7 +163,7 @@ class ControlAllocator:
 
     def _desaturate_rpt(self, u: list) -> None:
         """Roll, pitch and thrust stage: PX4 ``mixAirmodeDisabled`` (0) or ``mixAirmodeRP`` (1)."""
-        if self.airmode == 1:
+        if self._airmode == 1:
             _desaturate(u, self._cols[3], 0.0, 1.0)
             return
         _desaturate(u, self._cols[3], 0.0, 1.0, reduce_only=True)
