@@ -30,7 +30,7 @@ VEHICLE_DIR = Path(__file__).parent / "data" / "vehicles"
 class Drag:
     linear: tuple[float, float, float] = field(range=(0.0, 10.0))        # N·s/m, per world axis (eq. 1 Φx,Φy,Φz)
     rotational: tuple[float, float, float] = field(range=(0.0, 10.0))    # N·m·s/rad (eq. 1 Φρ,Φχ,Φη)
-    quadratic: tuple[float, float, float] = field((0.0, 0.0, 0.0), range=(0.0, 10.0))  # N·s²/m², body FRD axes
+    quadratic: tuple[float, float, float] = field((0.0, 0.0, 0.0), range=(0.0, 10.0))  # N·s²/m², body FRD
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -80,8 +80,8 @@ class Rotor:
     spin: str = field(choices=("ccw", "cw"))                             #        seen from above
     k: float = field(range=(1e-9, 1e-2))                                 # N·s²   f = k ω²
     b: float = field(range=(1e-12, 1e-3))                                # N·m·s² |τ_z| = b ω²
-    motor: str = ""                                                      #        [motors.<name>]; "" = [motor]
-    esc: str = ""                                                        #        [escs.<name>]; "" = [esc]
+    motor: str = ""                                                      # [motors.<name>]; "" = [motor]
+    esc: str = ""                                                        # [escs.<name>]; "" = [esc]
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -89,7 +89,7 @@ class CaRotor:
     """One rotor of the FC's allocation geometry, PX4 ``CA_ROTORn_*`` (PX, PY, PZ, CT, KM)."""
     position: tuple[float, float, float] = field(range=(-10.0, 10.0))   # m   CA_ROTORn_PX/PY/PZ, FRD
     ct: float = field(6.5, range=(1e-3, 1e3))                            # N   CA_ROTORn_CT, thrust at u = 1
-    km: float = field(0.05, range=(-1.0, 1.0))                           # m   CA_ROTORn_KM, > 0 counter-clockwise
+    km: float = field(0.05, range=(-1.0, 1.0))                           # m   CA_ROTORn_KM, > 0 ccw
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -147,7 +147,8 @@ def _check(v: Vehicle, p: Path) -> None:
         if v.esc is None or v.battery is None or any(v.rotor_motor(i) is None for i in range(len(v.rotor))):
             raise ConfigError(p, "actuators", v.actuators, "esc_motor needs [motor], [esc] and [battery]")
         if v.limits is not None:
-            raise ConfigError(p, "limits", "(table)", "esc_motor limits are derived from the rotors; remove [limits]")
+            raise ConfigError(p, "limits", "(table)",
+                              "esc_motor limits are derived from the rotors; remove [limits]")
     elif v.limits is None:
         raise ConfigError(p, "limits", None, "ideal actuators need declared [limits]")
     if v.allocation is not None and len(v.allocation.rotor) != len(v.rotor):

@@ -20,6 +20,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from mavlink_defs import frames, geometry
+from mavlink_defs.config import ConfigError
 from sitl.actuators.chain import EscMotorChain
 from sitl.actuators.ideal import IdealActuators
 from sitl.config import SitlConfig, load_sitl_config
@@ -124,11 +125,18 @@ class SimVehicle:
                               min_airspeed=cfg.wind.min_airspeed, dt=self.dt, rng=wind_rng)
         self.sensors = SensorModel(cfg.sensors, sensor_rng)
 
+        self._build_actuators(scenario, cfg)
+        self._quat = isinstance(self.plant, QuadRigidBody)
+        self._x_prev = None                 # plant state before the last step (None: none / held)
+
+    def _build_actuators(self, scenario, cfg: SitlConfig) -> None:
+        """The actuator path of ``vehicle.actuators`` on the true rotors, the battery, the failure event."""
+        veh = self.vehicle
+        ini = cfg.initial
         self.ideal = veh.actuators == "ideal"
         self._fail_t = float(cfg.events.motor_failure_s)      # < 0: no motor failure
         self._fail_index = int(cfg.events.motor_failure_index)
         if self._fail_t >= 0.0 and self._fail_index > self.n_rotors:
-            from mavlink_defs.config import ConfigError
             raise ConfigError(scenario.name, "sitl.events.motor_failure_index", self._fail_index,
                               f"the vehicle has rotors 1..{self.n_rotors}")
         if self.ideal:
@@ -143,8 +151,6 @@ class SimVehicle:
             self.battery = self.act.battery
             if ini.armed and not self.plant.on_ground:
                 self.act.set_hover(self.mass0 * GRAVITY)
-        self._quat = isinstance(self.plant, QuadRigidBody)
-        self._x_prev = None                 # plant state before the last step (None: none / held)
 
     # ---------------------------------------------------------------- stepping
     def step(self, motor_cmd: Sequence[float], armed: bool) -> None:

@@ -211,8 +211,9 @@ class Builder:
         for i in range(0, n, 4):
             m = len(rpm[i:i + 4])
             pad = [0] * (4 - m)
-            out.append(mav.MAVLink_esc_status_message(i, self.t_us, rpm[i:i + 4] + pad, [v] * m + [0.0] * (4 - m),
-                                                      [a] * m + [0.0] * (4 - m)))
+            zero = [0.0] * (4 - m)
+            out.append(mav.MAVLink_esc_status_message(i, self.t_us, rpm[i:i + 4] + pad, [v] * m + zero,
+                                                      [a] * m + zero))
         return out
 
     def attitude_target(self):

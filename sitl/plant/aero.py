@@ -31,7 +31,7 @@ def drag_force(v_air: Sequence[float], linear: Sequence[float], quadratic: Seque
     s = math.sqrt(sum(v * v for v in v_air))
     fb = tuple(-c * s * v for c, v in zip(quadratic, vb))
     fq = rotate_f(*q, *fb)
-    return tuple(-l * v + f for v, l, f in zip(v_air, linear, fq))
+    return tuple(-c * v + f for v, c, f in zip(v_air, linear, fq))
 
 
 def rotational_damping(omega: Sequence[float], rotational: Sequence[float]) -> tuple:

@@ -87,9 +87,11 @@ class QuadRigidBody:
             T, tx, ty, tz, hz, wn, we, wd = u
             an, ae, ad = vn - wn, ve - we, vd - wd
             # aero.drag_force, inlined: R = R(q) body → world
-            r00, r01, r02 = 1.0 - 2.0 * (qy * qy + qz * qz), 2.0 * (qx * qy - qw * qz), 2.0 * (qx * qz + qw * qy)
-            r10, r11, r12 = 2.0 * (qx * qy + qw * qz), 1.0 - 2.0 * (qx * qx + qz * qz), 2.0 * (qy * qz - qw * qx)
-            r20, r21, r22 = 2.0 * (qx * qz - qw * qy), 2.0 * (qy * qz + qw * qx), 1.0 - 2.0 * (qx * qx + qy * qy)
+            r00, r01 = 1.0 - 2.0 * (qy * qy + qz * qz), 2.0 * (qx * qy - qw * qz)
+            r02, r10 = 2.0 * (qx * qz + qw * qy), 2.0 * (qx * qy + qw * qz)
+            r11, r12 = 1.0 - 2.0 * (qx * qx + qz * qz), 2.0 * (qy * qz - qw * qx)
+            r20, r21 = 2.0 * (qx * qz - qw * qy), 2.0 * (qy * qz + qw * qx)
+            r22 = 1.0 - 2.0 * (qx * qx + qy * qy)
             s = math.sqrt(an * an + ae * ae + ad * ad)
             bx = -cqn * s * (r00 * an + r10 * ae + r20 * ad)
             by = -cqe * s * (r01 * an + r11 * ae + r21 * ad)

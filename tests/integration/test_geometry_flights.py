@@ -57,7 +57,8 @@ def test_hexacopter_recording_shows_six_esc_channels_and_hexarotor(tmp_path):
     assert sorted(rpm) == [0, 1, 2, 3, 4, 5]                         # all six channels carried speed
     servo = [d for _, _, d in iter_json(mcap, "/mavlink/sitl/SERVO_OUTPUT_RAW")]
     assert any(all(d[f"servo{i}_raw"] > 1100 for i in range(1, 7)) and d["servo7_raw"] == 0 for d in servo)
-    hb = [d for _, _, d in iter_json(mcap, "/mavlink/sitl/HEARTBEAT") if d["autopilot"] == mav.MAV_AUTOPILOT_PX4]
+    hb = [d for _, _, d in iter_json(mcap, "/mavlink/sitl/HEARTBEAT")
+          if d["autopilot"] == mav.MAV_AUTOPILOT_PX4]
     assert hb and all(d["type"] == mav.MAV_TYPE_HEXAROTOR for d in hb)
     truth = [d for _, _, d in iter_json(mcap, "/sitl/truth")]
     assert len(truth[-1]["rotor_omega"]) == 6
@@ -67,7 +68,8 @@ def test_motor_failure_event_on_the_hexacopter(tmp_path):
     # GIVEN rotor 1 of six fails at t = 14 s  THEN  the truth shows it stopped and the other five spinning
     log, out = tmp_path / "mf.mcap", tmp_path / "r.json"
     subprocess.run([sys.executable, "-m", "companion", "fly", "--scenario", "delivery_hex_motor_failure",
-                    "--mode", "attitude", "--quiet", "--duration", "12", "--log", str(log), "--json", str(out)],
+                    "--mode", "attitude", "--quiet", "--duration", "12", "--log", str(log),
+                    "--json", str(out)],
                    capture_output=True, text=True, timeout=600)
     assert out.exists()
     omega = [(t * 1e-9, d["rotor_omega"]) for t, _, d in iter_json(log, "/sitl/truth")]
