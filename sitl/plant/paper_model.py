@@ -19,7 +19,7 @@ rotor speeds signed by spin direction (1, 3 counter-clockwise positive, z up: Θ
 the print's Θ4 + Θ3 − Θ2 − Θ1 does not match its own spin directions). The roll gyroscopic
 term keeps the printed sign; the pitch term is +ρ̇ h_r/I_y (the print has −), the sign of
 −ω × h_r. Drag is against the air-relative velocity (w = wind, zero in the paper scenario) and
-the optional quadratic drag −c|v_a|v_a per axis is added (zero for the paper vehicle). As in the
+the optional quadratic drag −R (c ⊙ ‖v_a‖ v_b) in body axes is added (zero for the paper vehicle). As in the
 paper, Euler rates play the role of body rates in the rotational equations; body rates at the
 edge are the exact kinematic ones, ω = W(ρ, χ) [ρ̇, χ̇, η̇].
 """
@@ -44,7 +44,7 @@ class EulerModel:
     inertia : (Ix, Iy, Iz) [kg·m²]
     drag_linear : (Φx, Φy, Φz) [N·s/m]
     drag_rotational : (Φρ, Φχ, Φη) [N·m·s/rad]
-    drag_quadratic : (cx, cy, cz) [N·s²/m²], world axes
+    drag_quadratic : (cx, cy, cz) [N·s²/m²], body axes (heading-invariant, ``aero.drag_force``)
     disturbance : object with ``enu_flu(t) -> (δa ENU [N], δb FLU [N·m])`` (6 floats) or None
     ground : bool, a ground plane at z = 0 (z up) with a non-penetration contact
     p_enu, v_enu, euler, euler_rate : initial state (ENU m, m/s; rad; rad/s)
@@ -83,6 +83,7 @@ class EulerModel:
         dlx, dly, dlz = self._dl
         drr, drp, dry = self._dr
         cqx, cqy, cqz = self._dq
+        quad = cqx != 0.0 or cqy != 0.0 or cqz != 0.0
         g = GRAVITY
         dist = self._dist.enu_flu if self._dist is not None else None
         cos, sin = math.cos, math.sin
@@ -92,9 +93,21 @@ class EulerModel:
             _, _, _, vx, vy, vz, r, p, y, rd, pd, yd = x
             T, tr, tp, ty, hr, wx, wy, wz = u
             ax, ay, az = vx - wx, vy - wy, vz - wz
-            fx = -dlx * ax - cqx * abs(ax) * ax
-            fy = -dly * ay - cqy * abs(ay) * ay
-            fz = -dlz * az - cqz * abs(az) * az
+            fx, fy, fz = -dlx * ax, -dly * ay, -dlz * az
+            cr, sr = cos(r), sin(r)
+            cp, sp = cos(p), sin(p)
+            cy, sy = cos(y), sin(y)
+            if quad:            # aero.drag_force: −R (c ⊙ ‖v_a‖ v_b), v_b = Rᵀ v_a, R = Rz(η) Ry(χ) Rx(ρ)
+                r00, r01, r02 = cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr
+                r10, r11, r12 = sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr
+                r20, r21, r22 = -sp, cp * sr, cp * cr
+                n = math.sqrt(ax * ax + ay * ay + az * az)
+                bx = -cqx * n * (r00 * ax + r10 * ay + r20 * az)
+                by = -cqy * n * (r01 * ax + r11 * ay + r21 * az)
+                bz = -cqz * n * (r02 * ax + r12 * ay + r22 * az)
+                fx += r00 * bx + r01 * by + r02 * bz
+                fy += r10 * bx + r11 * by + r12 * bz
+                fz += r20 * bx + r21 * by + r22 * bz
             if dist is not None:
                 dax, day, daz, dbr, dbp, dby = dist(t)
                 fx += dax
@@ -103,9 +116,6 @@ class EulerModel:
                 tr += dbr
                 tp += dbp
                 ty += dby
-            cr, sr = cos(r), sin(r)
-            cp, sp = cos(p), sin(p)
-            cy, sy = cos(y), sin(y)
             Tm = T * im
             return [vx, vy, vz,
                     (cr * sp * cy + sr * sy) * Tm + fx * im,                  # eq. 1, ẍ

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
@@ -151,11 +153,12 @@ def test_inlined_aero_terms_match_reference_functions():
     # the quaternion RHS inlines aero.drag_force and aero.gyro_torque_frd: compare derivatives
     lin, quad, rot = (0.1, 0.2, 0.3), (0.05, 0.06, 0.07), (0.01, 0.02, 0.03)
     b = body(drag_linear=lin, drag_quadratic=quad, drag_rotational=rot)
-    x = pack_quat_state((0, 0, -5), (3.0, -2.0, 1.0), (1, 0, 0, 0), (0.4, -0.3, 0.2))
+    q = tuple(frames.quat_from_euler((0.3, -0.2, 1.1)).tolist())     # body drag axes ≠ world axes
+    x = pack_quat_state((0, 0, -5), (3.0, -2.0, 1.0), q, (0.4, -0.3, 0.2))
     wind = (1.0, 0.5, -0.2)
     d = b.deriv(0.0, x, (0.0, 0.0, 0.0, 0.0, 0.01, *wind))
     v_air = np.subtract(x[3:6], wind)
-    f = aero.drag_force(v_air, lin, quad)
+    f = aero.drag_force(v_air, lin, quad, q)
     assert np.allclose(d[3:6], np.array(f) / 2.0 + (0, 0, GRAVITY), atol=1e-12)
     _, _, _, w = unpack_quat_state(x)
     tq = np.add(aero.gyro_torque_frd(w, 0.01), aero.rotational_damping(w, rot))
@@ -168,3 +171,22 @@ def test_gyroscopic_torque_sign_is_minus_omega_cross_h():
     h = aero.rotor_momentum_frd((100.0, 110.0, 120.0, 130.0), 4e-5)
     assert h == pytest.approx(4e-5 * 20.0)
     assert np.allclose(aero.gyro_torque_frd(w, h), -np.cross(w, (0.0, 0.0, h)))
+
+
+def test_quadratic_drag_is_heading_invariant_in_both_plants():
+    # GIVEN 5 m/s of airspeed, level, heading north and then north-east (issue 12 item 7: per world
+    # axis this was 1.25 N vs 0.88 N)  THEN  the drag magnitude is the same, and is c ‖v‖²
+    quad = (0.05, 0.05, 0.08)
+    mags = []
+    for yaw in (0.0, math.pi / 4):
+        q = frames.q_ned_frd_from_enu_flu(frames.quat_from_euler((0.0, 0.0, math.pi / 2 - yaw)))
+        b = body(drag_linear=(0.0,) * 3, drag_quadratic=quad, q=tuple(q.tolist()))
+        x = pack_quat_state((0, 0, -5), (5.0 * math.cos(yaw), 5.0 * math.sin(yaw), 0.0), tuple(q.tolist()), ZERO3)
+        d = b.deriv(0.0, x, (0.0, 0.0, 0.0, 0.0, 0.0, *ZERO3))
+        mags.append(np.linalg.norm(np.subtract(d[3:6], (0, 0, GRAVITY))) * 2.0)     # m = 2 kg
+        m = euler_model(drag_linear=(0.0,) * 3, drag_quadratic=quad, euler=(0.0, 0.0, yaw))
+        xe = list(m.x)
+        xe[3], xe[4] = 5.0 * math.cos(yaw), 5.0 * math.sin(yaw)
+        de = m.deriv(0.0, xe, (0.0, 0.0, 0.0, 0.0, 0.0, *ZERO3))
+        mags.append(np.linalg.norm(np.add(de[3:6], (0, 0, GRAVITY))) * 2.0)
+    assert mags == pytest.approx([0.05 * 25.0] * 4, rel=1e-12)
