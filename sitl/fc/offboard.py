@@ -1,9 +1,11 @@
 """Offboard setpoints: validation, the last valid setpoint, and the stream watchdog.
 
-PX4 semantics (DESIGN §5): OFFBOARD may be entered only while setpoints stream faster than 2 Hz
-(here: at least ``MIN_COUNT`` setpoints in the last ``WINDOW_S`` and the newest younger than
-COM_OF_LOSS_T); in OFFBOARD, no setpoint for COM_OF_LOSS_T means "offboard lost" and the
-commander takes the COM_OBL_RC_ACT action. The last valid setpoint holds until then.
+PX4 semantics (DESIGN §5; PX4 main 02e73e3b ``commander/HealthAndArmingChecks/checks/offboardCheck.cpp``,
+the same rule since v1.13): OFFBOARD is available as soon as one valid setpoint is younger than
+COM_OF_LOSS_T (PX4: ``now < offboard_control_mode.timestamp + COM_OF_LOSS_T``; one is enough, which
+is what MAVSDK's examples rely on: one ``set_*`` then ``start()``). In OFFBOARD, no setpoint for
+COM_OF_LOSS_T means "offboard lost" and the commander takes the COM_OBL_RC_ACT action. The last
+valid setpoint holds until then.
 
 Setpoints (body FRD, world NED, quaternions (w, x, y, z) FRD→NED):
 
@@ -17,12 +19,11 @@ Setpoints (body FRD, world NED, quaternions (w, x, y, z) FRD→NED):
 from __future__ import annotations
 
 import math
-from collections import deque
 from dataclasses import dataclass
 
 __all__ = ["ActuatorSetpoint", "AttitudeSetpoint", "OffboardWatchdog", "parse_actuator_setpoint",
            "parse_attitude_setpoint", "IGNORE_ROLL_RATE", "IGNORE_PITCH_RATE", "IGNORE_YAW_RATE",
-           "IGNORE_THRUST", "IGNORE_ATTITUDE", "MIN_COUNT", "WINDOW_S"]
+           "IGNORE_THRUST", "IGNORE_ATTITUDE"]
 
 IGNORE_ROLL_RATE = 1 << 0     # ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE
 IGNORE_PITCH_RATE = 1 << 1
@@ -30,8 +31,6 @@ IGNORE_YAW_RATE = 1 << 2
 IGNORE_THRUST = 1 << 6
 IGNORE_ATTITUDE = 1 << 7
 
-MIN_COUNT = 2      # setpoints within WINDOW_S for "streaming" (> 2 Hz)
-WINDOW_S = 1.0     # s
 _Q_NORM_TOL = 0.1  # | ‖q‖ − 1 | above this is rejected (not a quaternion someone meant)
 MAX_BODY_RATE = math.radians(1800.0)   # rad/s  |rate| above this is rejected (PX4's MC_*RATE_MAX upper bound)
 
@@ -108,7 +107,7 @@ def parse_attitude_setpoint(t: float, type_mask: int, q, body_rates_frd, thrust:
 
 
 class OffboardWatchdog:
-    """Arrival times of valid setpoints → "available" (may enter OFFBOARD) and "lost".
+    """Arrival time of the newest valid setpoint → "available" (may enter OFFBOARD) and "lost".
 
     Parameters
     ----------
@@ -116,30 +115,21 @@ class OffboardWatchdog:
         COM_OF_LOSS_T [s]; settable through the attribute of the same name.
     """
 
-    __slots__ = ("loss_timeout", "_times", "t_last")
+    __slots__ = ("loss_timeout", "count", "t_last")
 
     def __init__(self, loss_timeout: float) -> None:
         self.loss_timeout = float(loss_timeout)
-        self._times: deque[float] = deque(maxlen=64)
+        self.count = 0                 # valid setpoints recorded since the last reset
         self.t_last = -math.inf
 
     def on_setpoint(self, t: float) -> None:
         """Record a valid setpoint received at ``t`` [s]."""
-        self._times.append(t)
+        self.count += 1
         self.t_last = t
 
     def available(self, t: float) -> bool:
-        """Streaming: ≥ MIN_COUNT setpoints in (t − WINDOW_S, t] and the newest younger than COM_OF_LOSS_T."""
-        if t - self.t_last > self.loss_timeout:
-            return False
-        n = 0
-        for ts in reversed(self._times):
-            if t - ts >= WINDOW_S:
-                break
-            n += 1
-            if n >= MIN_COUNT:
-                return True
-        return False
+        """The newest setpoint is younger than COM_OF_LOSS_T at ``t`` [s] (PX4's ``data_is_recent``)."""
+        return t - self.t_last < self.loss_timeout
 
     def lost(self, t: float) -> bool:
         """No setpoint for more than COM_OF_LOSS_T (also true before the first one)."""
@@ -147,5 +137,5 @@ class OffboardWatchdog:
 
     def reset(self) -> None:
         """Forget all arrivals."""
-        self._times.clear()
+        self.count = 0
         self.t_last = -math.inf

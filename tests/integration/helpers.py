@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import asyncio
 import subprocess
 import sys
 import tempfile
 import time
+
+import pytest
 
 from mavlink_defs.mav import connect, mav
 from mavlink_defs.proc import stop_process
@@ -80,3 +83,31 @@ class SitlProcess(LinkWaits):
     def close(self) -> None:
         stop_process(self.proc)
         self.client.close()
+
+
+def require_module(module: str, requirement: str) -> None:
+    """Fail (never skip): the clients are test dependencies, a missing one is a broken install."""
+    try:
+        __import__(module)
+    except ImportError as e:
+        pytest.fail(f"{module} not importable ({e}); install the test extra ({requirement})")
+
+
+async def bounded(aw, timeout: float, what: str):
+    """Await ``aw`` within ``timeout`` s, else AssertionError naming ``what``."""
+    try:
+        return await asyncio.wait_for(aw, timeout)
+    except TimeoutError:
+        raise AssertionError(f"MAVSDK: {what} did not complete within {timeout} s") from None
+
+
+async def first_value(gen, pred, timeout: float, what: str):
+    """First value of MAVSDK subscription ``gen`` satisfying ``pred``, within ``timeout`` s."""
+    async def scan():
+        async for v in gen:
+            if pred(v):
+                return v
+    try:
+        return await bounded(scan(), timeout, what)
+    finally:
+        await gen.aclose()

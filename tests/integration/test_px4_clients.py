@@ -31,7 +31,7 @@ from mavlink_defs.px4_modes import AutoSubMode, MainMode, modes_from_custom
 from sitl.fc.params import load_param_defs
 from sitl.link.messages import CAPABILITY_SET_ACTUATOR_TARGET, HOME_LAT_DEG, HOME_LON_DEG
 from tests.conftest import free_udp_port
-from tests.integration.helpers import LinkWaits, SitlProcess
+from tests.integration.helpers import LinkWaits, SitlProcess, bounded, first_value, require_module
 
 pytestmark = pytest.mark.integration
 
@@ -88,14 +88,6 @@ def _int32_from_wire(value: float) -> int:
 
 def _wire_from_int32(value: int) -> float:
     return struct.unpack("<f", struct.pack("<i", value))[0]
-
-
-def _require(module: str, requirement: str) -> None:
-    """Fail (never skip): the clients are test dependencies, a missing one is a broken install."""
-    try:
-        __import__(module)
-    except ImportError as e:
-        pytest.fail(f"{module} not importable ({e}); install the test extra ({requirement})")
 
 
 def _mode(hb) -> tuple[int, int]:
@@ -244,25 +236,6 @@ def test_gcs_and_offboard_links_at_once_acks_go_to_their_sender(two_links):
 
 
 # ------------------------------------------------------------------------------------ MAVSDK
-async def _bounded(aw, timeout: float, what: str):
-    try:
-        return await asyncio.wait_for(aw, timeout)
-    except TimeoutError:
-        raise AssertionError(f"MAVSDK: {what} did not complete within {timeout} s") from None
-
-
-async def _first(gen, pred, timeout: float, what: str):
-    """First value of MAVSDK subscription ``gen`` satisfying ``pred``, within ``timeout`` s."""
-    async def scan():
-        async for v in gen:
-            if pred(v):
-                return v
-    try:
-        return await _bounded(scan(), timeout, what)
-    finally:
-        await gen.aclose()
-
-
 async def _mavsdk_flight(port: int, sitl: SitlProcess) -> dict:
     from mavsdk.asyncio import Autopilot, ComponentType, Configuration, Mavsdk
     from mavsdk.asyncio.plugins.action import ActionAsync
@@ -273,8 +246,8 @@ async def _mavsdk_flight(port: int, sitl: SitlProcess) -> dict:
     out: dict = {}
     cfg = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
     async with Mavsdk(cfg) as msdk:
-        await _bounded(msdk.add_any_connection(f"udpin://127.0.0.1:{port}"), 5.0, "add_any_connection")
-        system = await _bounded(msdk.first_autopilot(timeout_s=10.0), 12.0, "autopilot discovery")
+        await bounded(msdk.add_any_connection(f"udpin://127.0.0.1:{port}"), 5.0, "add_any_connection")
+        system = await bounded(msdk.first_autopilot(timeout_s=10.0), 12.0, "autopilot discovery")
         assert system is not None, f"MAVSDK found no autopilot; SITL stderr: {sitl.err()[-1000:]}"
         assert await system.autopilot_type() == Autopilot.PX4
         tel, act, off, par = TelemetryAsync(system), ActionAsync(system), OffboardAsync(system), ParamAsync(system)
@@ -287,49 +260,46 @@ async def _mavsdk_flight(port: int, sitl: SitlProcess) -> dict:
         text_task = asyncio.create_task(collect_texts())
         try:
             # -- telemetry through MAVSDK's own plugins, on the pad
-            pos = await _first(tel.subscribe_position(), lambda p: True, 5.0, "position")
+            pos = await first_value(tel.subscribe_position(), lambda p: True, 5.0, "position")
             # 1e-4 deg ≈ 11 m: checks the datum (PX4 SITL home), not the noise
             assert abs(pos.latitude_deg - HOME_LAT_DEG) < 1e-4 and abs(pos.longitude_deg - HOME_LON_DEG) < 1e-4
             assert abs(pos.relative_altitude_m) < 0.2                       # on the ground
-            att = await _first(tel.subscribe_attitude_euler(), lambda a: True, 5.0, "attitude")
+            att = await first_value(tel.subscribe_attitude_euler(), lambda a: True, 5.0, "attitude")
             assert abs(att.roll_deg) < 5 and abs(att.pitch_deg) < 5         # level on the pad
-            assert await _first(tel.subscribe_armed(), lambda a: True, 5.0, "armed") is False
-            assert await _first(tel.subscribe_flight_mode(), lambda m: True, 5.0, "flight mode") == FlightMode.HOLD
-            bat = await _first(tel.subscribe_battery(), lambda b: True, 5.0, "battery")
+            assert await first_value(tel.subscribe_armed(), lambda a: True, 5.0, "armed") is False
+            assert await first_value(tel.subscribe_flight_mode(), lambda m: True, 5.0, "flight mode") == FlightMode.HOLD
+            bat = await first_value(tel.subscribe_battery(), lambda b: True, 5.0, "battery")
             assert bat.remaining_percent > 50 and 9.0 < bat.voltage_v < 13.0, bat     # a charged 3S pack
-            health = await _first(tel.subscribe_health(), lambda h: h.is_armable, 5.0, "health (armable)")
+            health = await first_value(tel.subscribe_health(), lambda h: h.is_armable, 5.0, "health (armable)")
             assert all((health.is_gyrometer_calibration_ok, health.is_accelerometer_calibration_ok,
                         health.is_magnetometer_calibration_ok, health.is_local_position_ok,
                         health.is_global_position_ok, health.is_home_position_ok)), health
-            assert await _first(tel.subscribe_landed_state(), lambda s: True, 5.0,
+            assert await first_value(tel.subscribe_landed_state(), lambda s: True, 5.0,
                                 "landed state") == LandedState.ON_GROUND
 
             # -- parameters through MAVSDK (INT32 bytewise, REAL32 set+echo)
-            assert await _bounded(par.get_param_int("COM_OBL_RC_ACT"), 5.0, "get_param_int") == 4
-            await _bounded(act.set_takeoff_altitude(1.5), 5.0, "set_takeoff_altitude")
-            assert await _bounded(par.get_param_float("MIS_TAKEOFF_ALT"), 5.0, "get_param_float") == \
+            assert await bounded(par.get_param_int("COM_OBL_RC_ACT"), 5.0, "get_param_int") == 4
+            await bounded(act.set_takeoff_altitude(1.5), 5.0, "set_takeoff_altitude")
+            assert await bounded(par.get_param_float("MIS_TAKEOFF_ALT"), 5.0, "get_param_float") == \
                 pytest.approx(1.5)
-            await _bounded(par.set_param_float("MPC_LAND_SPEED", 1.5), 5.0, "set_param_float")  # quicker landing
+            await bounded(par.set_param_float("MPC_LAND_SPEED", 1.5), 5.0, "set_param_float")  # quicker landing
 
             # -- arm, take off
-            await _bounded(act.arm(), 5.0, "action.arm")
-            await _first(tel.subscribe_armed(), lambda a: a, 3.0, "armed = True")
-            await _bounded(act.takeoff(), 5.0, "action.takeoff")
-            await _first(tel.subscribe_landed_state(), lambda s: s == LandedState.IN_AIR, 10.0, "in air")
+            await bounded(act.arm(), 5.0, "action.arm")
+            await first_value(tel.subscribe_armed(), lambda a: a, 3.0, "armed = True")
+            await bounded(act.takeoff(), 5.0, "action.takeoff")
+            await first_value(tel.subscribe_landed_state(), lambda s: s == LandedState.IN_AIR, 10.0, "in air")
             # 1.5 m requested; NAV_MC_ALT_RAD-sized acceptance, so "above 1.2 m and holding"
-            await _first(tel.subscribe_flight_mode(), lambda m: m == FlightMode.HOLD, 15.0, "HOLD after takeoff")
-            pos = await _first(tel.subscribe_position(), lambda p: True, 2.0, "position")
+            await first_value(tel.subscribe_flight_mode(), lambda m: m == FlightMode.HOLD, 15.0, "HOLD after takeoff")
+            pos = await first_value(tel.subscribe_position(), lambda p: True, 2.0, "position")
             assert pos.relative_altitude_m > 1.2, pos
             out["takeoff_alt_m"] = pos.relative_altitude_m
 
             # -- offboard, attitude setpoints: hold the heading, thrust above hover → climbs
-            att = await _first(tel.subscribe_attitude_euler(), lambda a: True, 2.0, "attitude")
-            await _bounded(off.set_attitude(Attitude(0.0, 0.0, att.yaw_deg, 0.60)), 2.0, "set_attitude")
-            # MAVSDK now streams at 20 Hz; this FC wants ≥ 2 setpoints in 1 s before OFFBOARD (DESIGN §5),
-            # PX4 v1.13 takes the first one, so let the stream start (see docs/COMPATIBILITY.md)
-            await asyncio.sleep(0.3)
-            await _bounded(off.start(), 5.0, "offboard.start (attitude)")
-            await _first(tel.subscribe_flight_mode(), lambda m: m == FlightMode.OFFBOARD, 3.0, "OFFBOARD")
+            att = await first_value(tel.subscribe_attitude_euler(), lambda a: True, 2.0, "attitude")
+            await bounded(off.set_attitude(Attitude(0.0, 0.0, att.yaw_deg, 0.60)), 2.0, "set_attitude")
+            await bounded(off.start(), 5.0, "offboard.start (attitude)")
+            await first_value(tel.subscribe_flight_mode(), lambda m: m == FlightMode.OFFBOARD, 3.0, "OFFBOARD")
             z0 = (await tel.position()).relative_altitude_m
             await asyncio.sleep(1.0)
             z1 = (await tel.position()).relative_altitude_m
@@ -340,23 +310,23 @@ async def _mavsdk_flight(port: int, sitl: SitlProcess) -> dict:
             # -- offboard, actuator-control setpoints (msg 139 group 0): thrust below hover → descends
             v0 = (await tel.velocity_ned()).down_m_s
             controls = [0.0, 0.0, 0.0, 0.30, 0.0, 0.0, 0.0, 0.0]
-            await _bounded(off.set_actuator_control(ActuatorControl([ActuatorControlGroup(controls)])), 2.0,
+            await bounded(off.set_actuator_control(ActuatorControl([ActuatorControlGroup(controls)])), 2.0,
                            "set_actuator_control")
             await asyncio.sleep(0.8)
             v1 = (await tel.velocity_ned()).down_m_s
             # thrust 0.30 vs hover 0.51: ≈ 4 m/s² down, ≈ 3 m/s in 0.8 s; 1.5 m/s is margin
             assert v1 - v0 > 1.5, (v0, v1)
             out["actuator_dv_down_m_s"] = v1 - v0
-            assert await _bounded(off.is_active(), 2.0, "offboard.is_active")
+            assert await bounded(off.is_active(), 2.0, "offboard.is_active")
 
             # -- back to Hold, land, disarm
-            await _bounded(off.stop(), 5.0, "offboard.stop")
-            await _first(tel.subscribe_flight_mode(), lambda m: m == FlightMode.HOLD, 3.0, "HOLD after offboard")
-            await _bounded(act.land(), 5.0, "action.land")
-            await _first(tel.subscribe_flight_mode(), lambda m: m == FlightMode.LAND, 3.0, "LAND")
-            await _first(tel.subscribe_landed_state(), lambda s: s == LandedState.ON_GROUND, 30.0, "touchdown")
-            await _bounded(act.disarm(), 5.0, "action.disarm")      # accepted also if auto-disarm was first
-            await _first(tel.subscribe_armed(), lambda a: not a, 3.0, "armed = False")
+            await bounded(off.stop(), 5.0, "offboard.stop")
+            await first_value(tel.subscribe_flight_mode(), lambda m: m == FlightMode.HOLD, 3.0, "HOLD after offboard")
+            await bounded(act.land(), 5.0, "action.land")
+            await first_value(tel.subscribe_flight_mode(), lambda m: m == FlightMode.LAND, 3.0, "LAND")
+            await first_value(tel.subscribe_landed_state(), lambda s: s == LandedState.ON_GROUND, 30.0, "touchdown")
+            await bounded(act.disarm(), 5.0, "action.disarm")      # accepted also if auto-disarm was first
+            await first_value(tel.subscribe_armed(), lambda a: not a, 3.0, "armed = False")
         finally:
             text_task.cancel()
             await asyncio.gather(text_task, return_exceptions=True)
@@ -367,7 +337,7 @@ async def _mavsdk_flight(port: int, sitl: SitlProcess) -> dict:
 
 
 def test_mavsdk_flies_takeoff_offboard_attitude_and_actuator_land():
-    _require("mavsdk.asyncio", "mavsdk>=4.1")
+    require_module("mavsdk.asyncio", "mavsdk>=4.1")
     port = free_udp_port()               # MAVSDK binds it; the SITL's offboard link sends to it
     sitl = SitlProcess("--link", f"udpout:127.0.0.1:{port}", scenario=CALM)   # later --link wins
     try:
@@ -439,7 +409,7 @@ class _MavProxy:
 
 
 def test_mavproxy_headless_params_mission_arm_mode():
-    _require("MAVProxy", "mavproxy>=1.8.75")
+    require_module("MAVProxy", "mavproxy>=1.8.75")
     port = free_udp_port()
     mp = _MavProxy(port)
     sitl = SitlProcess("--gcs", f"udpout:127.0.0.1:{port}", scenario=CALM)

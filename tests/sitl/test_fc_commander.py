@@ -203,26 +203,28 @@ def test_battery_low_only_warns():
 
 
 # ---------------------------------------------------------------------------- offboard
-def test_offboard_refused_before_streaming_accepted_after():
+def test_offboard_refused_without_setpoint_accepted_after_one():
     h = make()
     r = h.command(MODE, CUSTOM, MainMode.OFFBOARD, 0)
     assert r.result == TMP and h.fc.main_mode == MainMode.AUTO
-    # one setpoint is not a stream
+    # one setpoint is enough, as in PX4 (MAVSDK's examples: one set_*, then start())
     h.fc.on_actuator_setpoint(h.t, [0, 0, 0, 0.1, 0, 0, 0, 0])
     h.step()
-    assert h.command(MODE, CUSTOM, MainMode.OFFBOARD, 0).result == TMP
-    h.stream = lambda t: h.fc.on_actuator_setpoint(t, [0, 0, 0, 0.1, 0, 0, 0, 0])
-    h.run(0.1)
     assert h.command(MODE, CUSTOM, MainMode.OFFBOARD, 0).result == ACC
     assert h.fc.offboard_active and h.fc.custom_mode == custom_mode(MainMode.OFFBOARD)
     assert h.command(MODE, CUSTOM, MainMode.OFFBOARD, 0).result == ACC   # idempotent
 
 
-def test_offboard_stream_below_2hz_is_not_available():
-    h = make()
-    h.stream = lambda t: h.fc.on_actuator_setpoint(t, [0, 0, 0, 0.1, 0, 0, 0, 0])
-    h.stream_period = 1100            # one every 1.1 s: never two within 1 s
-    h.run(3.0)
+@pytest.mark.parametrize("loss_t", [0.5, 1.0])
+def test_offboard_refused_once_the_setpoint_is_older_than_com_of_loss_t(loss_t):
+    h = make({"COM_OF_LOSS_T": loss_t})
+    h.fc.on_actuator_setpoint(h.t, [0, 0, 0, 0.1, 0, 0, 0, 0])
+    t_sp = h.t
+    h.run(loss_t - 0.01)
+    assert h.t - t_sp < loss_t
+    assert h.command(MODE, CUSTOM, MainMode.OFFBOARD, 0).result == ACC
+    h.command(MODE, CUSTOM, MainMode.AUTO, AutoSubMode.LOITER)
+    h.run(0.02)                        # now older than COM_OF_LOSS_T
     assert h.command(MODE, CUSTOM, MainMode.OFFBOARD, 0).result == TMP
 
 

@@ -20,7 +20,7 @@ NAN, INF = math.nan, math.inf
 
 
 def _state(fc):
-    return (copy.deepcopy(fc._sp), fc._wd.t_last, len(fc._wd._times), fc._att_thrust)
+    return (copy.deepcopy(fc._sp), fc._wd.t_last, fc._wd.count, fc._att_thrust)
 
 
 @pytest.mark.parametrize("controls", [
@@ -63,14 +63,16 @@ def test_ignored_fields_are_not_validated():
 
 
 def test_watchdog_available_and_lost():
+    # PX4 offboardCheck.cpp: available while now < t_last + COM_OF_LOSS_T; one setpoint is enough
     wd = OffboardWatchdog(1.0)
     assert not wd.available(0.0) and wd.lost(0.0)
     wd.on_setpoint(0.0)
-    assert not wd.available(0.1)            # one setpoint is not a stream
-    wd.on_setpoint(0.4)
-    assert wd.available(0.5) and not wd.lost(1.4)
-    assert not wd.available(1.45)           # older one fell out of the 1 s window
-    assert wd.lost(1.41)
+    assert wd.available(0.0) and wd.available(0.999) and not wd.lost(1.0)
+    assert not wd.available(1.0) and wd.lost(1.001)
+    wd.on_setpoint(0.5)                     # binary-exact times: the boundary is tested exactly
+    assert wd.available(1.25) and not wd.available(1.5)
+    wd.loss_timeout = 0.25                  # COM_OF_LOSS_T changed in flight: read at each check
+    assert wd.available(0.625) and not wd.available(0.75) and wd.lost(0.875)
 
 
 def _offboard_flight(mask, q, rates, thrust, T=2.0, rate_sp_fn=None):
