@@ -509,10 +509,8 @@ enums["MAV_SYS_STATUS_SENSOR_EXTENDED"] = Enum()
 enums["MAV_SYS_STATUS_SENSOR_EXTENDED"].bitmask = True
 MAV_SYS_STATUS_RECOVERY_SYSTEM = 1
 enums["MAV_SYS_STATUS_SENSOR_EXTENDED"][1] = EnumEntry("MAV_SYS_STATUS_RECOVERY_SYSTEM", """0x01 Recovery system (parachute, balloon, retracts etc)""")
-MAV_SYS_STATUS_SENSOR_LEAK = 2
-enums["MAV_SYS_STATUS_SENSOR_EXTENDED"][2] = EnumEntry("MAV_SYS_STATUS_SENSOR_LEAK", """0x02 Leak detection""")
-MAV_SYS_STATUS_SENSOR_EXTENDED_ENUM_END = 3
-enums["MAV_SYS_STATUS_SENSOR_EXTENDED"][3] = EnumEntry("MAV_SYS_STATUS_SENSOR_EXTENDED_ENUM_END", """""")
+MAV_SYS_STATUS_SENSOR_EXTENDED_ENUM_END = 2
+enums["MAV_SYS_STATUS_SENSOR_EXTENDED"][2] = EnumEntry("MAV_SYS_STATUS_SENSOR_EXTENDED_ENUM_END", """""")
 
 # MAV_FRAME
 enums["MAV_FRAME"] = Enum()
@@ -644,10 +642,8 @@ MAV_MOUNT_MODE_SYSID_TARGET = 5
 enums["MAV_MOUNT_MODE"][5] = EnumEntry("MAV_MOUNT_MODE_SYSID_TARGET", """Gimbal tracks system with specified system ID""")
 MAV_MOUNT_MODE_HOME_LOCATION = 6
 enums["MAV_MOUNT_MODE"][6] = EnumEntry("MAV_MOUNT_MODE_HOME_LOCATION", """Gimbal tracks home position""")
-MAV_MOUNT_MODE_WPNEXT_OFFSET = 7
-enums["MAV_MOUNT_MODE"][7] = EnumEntry("MAV_MOUNT_MODE_WPNEXT_OFFSET", """Gimbal tracks next waypoint location with offset""")
-MAV_MOUNT_MODE_ENUM_END = 8
-enums["MAV_MOUNT_MODE"][8] = EnumEntry("MAV_MOUNT_MODE_ENUM_END", """""")
+MAV_MOUNT_MODE_ENUM_END = 7
+enums["MAV_MOUNT_MODE"][7] = EnumEntry("MAV_MOUNT_MODE_ENUM_END", """""")
 
 # GIMBAL_DEVICE_CAP_FLAGS
 enums["GIMBAL_DEVICE_CAP_FLAGS"] = Enum()
@@ -680,12 +676,8 @@ GIMBAL_DEVICE_CAP_FLAGS_SUPPORTS_YAW_IN_EARTH_FRAME = 4096
 enums["GIMBAL_DEVICE_CAP_FLAGS"][4096] = EnumEntry("GIMBAL_DEVICE_CAP_FLAGS_SUPPORTS_YAW_IN_EARTH_FRAME", """Gimbal device supports yaw angles and angular velocities relative to North (earth frame). This usually requires support by an autopilot via AUTOPILOT_STATE_FOR_GIMBAL_DEVICE. Support can go on and off during runtime, which is reported by the flag GIMBAL_DEVICE_FLAGS_CAN_ACCEPT_YAW_IN_EARTH_FRAME.""")
 GIMBAL_DEVICE_CAP_FLAGS_HAS_RC_INPUTS = 8192
 enums["GIMBAL_DEVICE_CAP_FLAGS"][8192] = EnumEntry("GIMBAL_DEVICE_CAP_FLAGS_HAS_RC_INPUTS", """Gimbal device supports radio control inputs as an alternative input for controlling the gimbal orientation.""")
-GIMBAL_DEVICE_CAP_FLAGS_CAN_POINT_LOCATION_LOCAL = 65536
-enums["GIMBAL_DEVICE_CAP_FLAGS"][65536] = EnumEntry("GIMBAL_DEVICE_CAP_FLAGS_CAN_POINT_LOCATION_LOCAL", """Gimbal device supports to point to a local position.""")
-GIMBAL_DEVICE_CAP_FLAGS_CAN_POINT_LOCATION_GLOBAL = 131072
-enums["GIMBAL_DEVICE_CAP_FLAGS"][131072] = EnumEntry("GIMBAL_DEVICE_CAP_FLAGS_CAN_POINT_LOCATION_GLOBAL", """Gimbal device supports to point to a global latitude, longitude, altitude position.""")
-GIMBAL_DEVICE_CAP_FLAGS_ENUM_END = 131073
-enums["GIMBAL_DEVICE_CAP_FLAGS"][131073] = EnumEntry("GIMBAL_DEVICE_CAP_FLAGS_ENUM_END", """""")
+GIMBAL_DEVICE_CAP_FLAGS_ENUM_END = 8193
+enums["GIMBAL_DEVICE_CAP_FLAGS"][8193] = EnumEntry("GIMBAL_DEVICE_CAP_FLAGS_ENUM_END", """""")
 
 # GIMBAL_MANAGER_CAP_FLAGS
 enums["GIMBAL_MANAGER_CAP_FLAGS"] = Enum()
@@ -719,9 +711,9 @@ enums["GIMBAL_MANAGER_CAP_FLAGS"][4096] = EnumEntry("GIMBAL_MANAGER_CAP_FLAGS_SU
 GIMBAL_MANAGER_CAP_FLAGS_HAS_RC_INPUTS = 8192
 enums["GIMBAL_MANAGER_CAP_FLAGS"][8192] = EnumEntry("GIMBAL_MANAGER_CAP_FLAGS_HAS_RC_INPUTS", """Based on GIMBAL_DEVICE_CAP_FLAGS_HAS_RC_INPUTS.""")
 GIMBAL_MANAGER_CAP_FLAGS_CAN_POINT_LOCATION_LOCAL = 65536
-enums["GIMBAL_MANAGER_CAP_FLAGS"][65536] = EnumEntry("GIMBAL_MANAGER_CAP_FLAGS_CAN_POINT_LOCATION_LOCAL", """Based on GIMBAL_DEVICE_CAP_FLAGS_CAN_POINT_LOCATION_LOCAL.""")
+enums["GIMBAL_MANAGER_CAP_FLAGS"][65536] = EnumEntry("GIMBAL_MANAGER_CAP_FLAGS_CAN_POINT_LOCATION_LOCAL", """Gimbal manager supports to point to a local position.""")
 GIMBAL_MANAGER_CAP_FLAGS_CAN_POINT_LOCATION_GLOBAL = 131072
-enums["GIMBAL_MANAGER_CAP_FLAGS"][131072] = EnumEntry("GIMBAL_MANAGER_CAP_FLAGS_CAN_POINT_LOCATION_GLOBAL", """Based on GIMBAL_DEVICE_CAP_FLAGS_CAN_POINT_LOCATION_GLOBAL.""")
+enums["GIMBAL_MANAGER_CAP_FLAGS"][131072] = EnumEntry("GIMBAL_MANAGER_CAP_FLAGS_CAN_POINT_LOCATION_GLOBAL", """Gimbal manager supports to point to a global latitude, longitude, altitude position.""")
 GIMBAL_MANAGER_CAP_FLAGS_ENUM_END = 131073
 enums["GIMBAL_MANAGER_CAP_FLAGS"][131073] = EnumEntry("GIMBAL_MANAGER_CAP_FLAGS_ENUM_END", """""")
 
@@ -871,6 +863,44 @@ enums["UAVCAN_NODE_MODE"][7] = EnumEntry("UAVCAN_NODE_MODE_OFFLINE", """The node
 UAVCAN_NODE_MODE_ENUM_END = 8
 enums["UAVCAN_NODE_MODE"][8] = EnumEntry("UAVCAN_NODE_MODE_ENUM_END", """""")
 
+# ESC_CONNECTION_TYPE
+enums["ESC_CONNECTION_TYPE"] = Enum()
+enums["ESC_CONNECTION_TYPE"].bitmask = False
+ESC_CONNECTION_TYPE_PPM = 0
+enums["ESC_CONNECTION_TYPE"][0] = EnumEntry("ESC_CONNECTION_TYPE_PPM", """Traditional PPM ESC.""")
+ESC_CONNECTION_TYPE_SERIAL = 1
+enums["ESC_CONNECTION_TYPE"][1] = EnumEntry("ESC_CONNECTION_TYPE_SERIAL", """Serial Bus connected ESC.""")
+ESC_CONNECTION_TYPE_ONESHOT = 2
+enums["ESC_CONNECTION_TYPE"][2] = EnumEntry("ESC_CONNECTION_TYPE_ONESHOT", """One Shot PPM ESC.""")
+ESC_CONNECTION_TYPE_I2C = 3
+enums["ESC_CONNECTION_TYPE"][3] = EnumEntry("ESC_CONNECTION_TYPE_I2C", """I2C ESC.""")
+ESC_CONNECTION_TYPE_CAN = 4
+enums["ESC_CONNECTION_TYPE"][4] = EnumEntry("ESC_CONNECTION_TYPE_CAN", """CAN-Bus ESC.""")
+ESC_CONNECTION_TYPE_DSHOT = 5
+enums["ESC_CONNECTION_TYPE"][5] = EnumEntry("ESC_CONNECTION_TYPE_DSHOT", """DShot ESC.""")
+ESC_CONNECTION_TYPE_ENUM_END = 6
+enums["ESC_CONNECTION_TYPE"][6] = EnumEntry("ESC_CONNECTION_TYPE_ENUM_END", """""")
+
+# ESC_FAILURE_FLAGS
+enums["ESC_FAILURE_FLAGS"] = Enum()
+enums["ESC_FAILURE_FLAGS"].bitmask = True
+ESC_FAILURE_OVER_CURRENT = 1
+enums["ESC_FAILURE_FLAGS"][1] = EnumEntry("ESC_FAILURE_OVER_CURRENT", """Over current failure.""")
+ESC_FAILURE_OVER_VOLTAGE = 2
+enums["ESC_FAILURE_FLAGS"][2] = EnumEntry("ESC_FAILURE_OVER_VOLTAGE", """Over voltage failure.""")
+ESC_FAILURE_OVER_TEMPERATURE = 4
+enums["ESC_FAILURE_FLAGS"][4] = EnumEntry("ESC_FAILURE_OVER_TEMPERATURE", """Over temperature failure.""")
+ESC_FAILURE_OVER_RPM = 8
+enums["ESC_FAILURE_FLAGS"][8] = EnumEntry("ESC_FAILURE_OVER_RPM", """Over RPM failure.""")
+ESC_FAILURE_INCONSISTENT_CMD = 16
+enums["ESC_FAILURE_FLAGS"][16] = EnumEntry("ESC_FAILURE_INCONSISTENT_CMD", """Inconsistent command failure i.e. out of bounds.""")
+ESC_FAILURE_MOTOR_STUCK = 32
+enums["ESC_FAILURE_FLAGS"][32] = EnumEntry("ESC_FAILURE_MOTOR_STUCK", """Motor stuck failure.""")
+ESC_FAILURE_GENERIC = 64
+enums["ESC_FAILURE_FLAGS"][64] = EnumEntry("ESC_FAILURE_GENERIC", """Generic ESC failure.""")
+ESC_FAILURE_FLAGS_ENUM_END = 65
+enums["ESC_FAILURE_FLAGS"][65] = EnumEntry("ESC_FAILURE_FLAGS_ENUM_END", """""")
+
 # STORAGE_STATUS
 enums["STORAGE_STATUS"] = Enum()
 enums["STORAGE_STATUS"].bitmask = False
@@ -940,6 +970,72 @@ ORBIT_YAW_BEHAVIOUR_UNCHANGED = 5
 enums["ORBIT_YAW_BEHAVIOUR"][5] = EnumEntry("ORBIT_YAW_BEHAVIOUR_UNCHANGED", """Vehicle uses current yaw behaviour (unchanged). The vehicle-default yaw behaviour is used if this value is specified when orbit is first commanded.""")
 ORBIT_YAW_BEHAVIOUR_ENUM_END = 6
 enums["ORBIT_YAW_BEHAVIOUR"][6] = EnumEntry("ORBIT_YAW_BEHAVIOUR_ENUM_END", """""")
+
+# WIFI_CONFIG_AP_RESPONSE
+enums["WIFI_CONFIG_AP_RESPONSE"] = Enum()
+enums["WIFI_CONFIG_AP_RESPONSE"].bitmask = False
+WIFI_CONFIG_AP_RESPONSE_UNDEFINED = 0
+enums["WIFI_CONFIG_AP_RESPONSE"][0] = EnumEntry("WIFI_CONFIG_AP_RESPONSE_UNDEFINED", """Undefined response. Likely an indicative of a system that doesn't support this request.""")
+WIFI_CONFIG_AP_RESPONSE_ACCEPTED = 1
+enums["WIFI_CONFIG_AP_RESPONSE"][1] = EnumEntry("WIFI_CONFIG_AP_RESPONSE_ACCEPTED", """Changes accepted.""")
+WIFI_CONFIG_AP_RESPONSE_REJECTED = 2
+enums["WIFI_CONFIG_AP_RESPONSE"][2] = EnumEntry("WIFI_CONFIG_AP_RESPONSE_REJECTED", """Changes rejected.""")
+WIFI_CONFIG_AP_RESPONSE_MODE_ERROR = 3
+enums["WIFI_CONFIG_AP_RESPONSE"][3] = EnumEntry("WIFI_CONFIG_AP_RESPONSE_MODE_ERROR", """Invalid Mode.""")
+WIFI_CONFIG_AP_RESPONSE_SSID_ERROR = 4
+enums["WIFI_CONFIG_AP_RESPONSE"][4] = EnumEntry("WIFI_CONFIG_AP_RESPONSE_SSID_ERROR", """Invalid SSID.""")
+WIFI_CONFIG_AP_RESPONSE_PASSWORD_ERROR = 5
+enums["WIFI_CONFIG_AP_RESPONSE"][5] = EnumEntry("WIFI_CONFIG_AP_RESPONSE_PASSWORD_ERROR", """Invalid Password.""")
+WIFI_CONFIG_AP_RESPONSE_ENUM_END = 6
+enums["WIFI_CONFIG_AP_RESPONSE"][6] = EnumEntry("WIFI_CONFIG_AP_RESPONSE_ENUM_END", """""")
+
+# CELLULAR_CONFIG_RESPONSE
+enums["CELLULAR_CONFIG_RESPONSE"] = Enum()
+enums["CELLULAR_CONFIG_RESPONSE"].bitmask = False
+CELLULAR_CONFIG_RESPONSE_ACCEPTED = 0
+enums["CELLULAR_CONFIG_RESPONSE"][0] = EnumEntry("CELLULAR_CONFIG_RESPONSE_ACCEPTED", """Changes accepted.""")
+CELLULAR_CONFIG_RESPONSE_APN_ERROR = 1
+enums["CELLULAR_CONFIG_RESPONSE"][1] = EnumEntry("CELLULAR_CONFIG_RESPONSE_APN_ERROR", """Invalid APN.""")
+CELLULAR_CONFIG_RESPONSE_PIN_ERROR = 2
+enums["CELLULAR_CONFIG_RESPONSE"][2] = EnumEntry("CELLULAR_CONFIG_RESPONSE_PIN_ERROR", """Invalid PIN.""")
+CELLULAR_CONFIG_RESPONSE_REJECTED = 3
+enums["CELLULAR_CONFIG_RESPONSE"][3] = EnumEntry("CELLULAR_CONFIG_RESPONSE_REJECTED", """Changes rejected.""")
+CELLULAR_CONFIG_BLOCKED_PUK_REQUIRED = 4
+enums["CELLULAR_CONFIG_RESPONSE"][4] = EnumEntry("CELLULAR_CONFIG_BLOCKED_PUK_REQUIRED", """PUK is required to unblock SIM card.""")
+CELLULAR_CONFIG_RESPONSE_ENUM_END = 5
+enums["CELLULAR_CONFIG_RESPONSE"][5] = EnumEntry("CELLULAR_CONFIG_RESPONSE_ENUM_END", """""")
+
+# WIFI_CONFIG_AP_MODE
+enums["WIFI_CONFIG_AP_MODE"] = Enum()
+enums["WIFI_CONFIG_AP_MODE"].bitmask = False
+WIFI_CONFIG_AP_MODE_UNDEFINED = 0
+enums["WIFI_CONFIG_AP_MODE"][0] = EnumEntry("WIFI_CONFIG_AP_MODE_UNDEFINED", """WiFi mode is undefined.""")
+WIFI_CONFIG_AP_MODE_AP = 1
+enums["WIFI_CONFIG_AP_MODE"][1] = EnumEntry("WIFI_CONFIG_AP_MODE_AP", """WiFi configured as an access point.""")
+WIFI_CONFIG_AP_MODE_STATION = 2
+enums["WIFI_CONFIG_AP_MODE"][2] = EnumEntry("WIFI_CONFIG_AP_MODE_STATION", """WiFi configured as a station connected to an existing local WiFi network.""")
+WIFI_CONFIG_AP_MODE_DISABLED = 3
+enums["WIFI_CONFIG_AP_MODE"][3] = EnumEntry("WIFI_CONFIG_AP_MODE_DISABLED", """WiFi disabled.""")
+WIFI_CONFIG_AP_MODE_ENUM_END = 4
+enums["WIFI_CONFIG_AP_MODE"][4] = EnumEntry("WIFI_CONFIG_AP_MODE_ENUM_END", """""")
+
+# COMP_METADATA_TYPE
+enums["COMP_METADATA_TYPE"] = Enum()
+enums["COMP_METADATA_TYPE"].bitmask = False
+COMP_METADATA_TYPE_GENERAL = 0
+enums["COMP_METADATA_TYPE"][0] = EnumEntry("COMP_METADATA_TYPE_GENERAL", """General information about the component. General metadata includes information about other metadata types supported by the component. Files of this type must be supported, and must be downloadable from vehicle using a MAVLink FTP URI.""")
+COMP_METADATA_TYPE_PARAMETER = 1
+enums["COMP_METADATA_TYPE"][1] = EnumEntry("COMP_METADATA_TYPE_PARAMETER", """Parameter meta data.""")
+COMP_METADATA_TYPE_COMMANDS = 2
+enums["COMP_METADATA_TYPE"][2] = EnumEntry("COMP_METADATA_TYPE_COMMANDS", """Meta data that specifies which commands and command parameters the vehicle supports. (WIP)""")
+COMP_METADATA_TYPE_PERIPHERALS = 3
+enums["COMP_METADATA_TYPE"][3] = EnumEntry("COMP_METADATA_TYPE_PERIPHERALS", """Meta data that specifies external non-MAVLink peripherals.""")
+COMP_METADATA_TYPE_EVENTS = 4
+enums["COMP_METADATA_TYPE"][4] = EnumEntry("COMP_METADATA_TYPE_EVENTS", """Meta data for the events interface.""")
+COMP_METADATA_TYPE_ACTUATORS = 5
+enums["COMP_METADATA_TYPE"][5] = EnumEntry("COMP_METADATA_TYPE_ACTUATORS", """Meta data for actuator configuration (motors, servos and vehicle geometry) and testing.""")
+COMP_METADATA_TYPE_ENUM_END = 6
+enums["COMP_METADATA_TYPE"][6] = EnumEntry("COMP_METADATA_TYPE_ENUM_END", """""")
 
 # ACTUATOR_CONFIGURATION
 enums["ACTUATOR_CONFIGURATION"] = Enum()
@@ -1050,12 +1146,12 @@ PARAM_READ_PERSISTENT = 0
 enums["PREFLIGHT_STORAGE_PARAMETER_ACTION"][0] = EnumEntry("PARAM_READ_PERSISTENT", """Read all parameters from persistent storage. Replaces values in volatile storage.""")
 PARAM_WRITE_PERSISTENT = 1
 enums["PREFLIGHT_STORAGE_PARAMETER_ACTION"][1] = EnumEntry("PARAM_WRITE_PERSISTENT", """Write all parameter values to persistent storage (flash/EEPROM)""")
-PARAM_RESET_FACTORY_DEFAULT = 2
-enums["PREFLIGHT_STORAGE_PARAMETER_ACTION"][2] = EnumEntry("PARAM_RESET_FACTORY_DEFAULT", """Reset parameters to default values (such as sensor calibration, safety settings, and so on). Note that a flight stack may choose not to reset some parameters at their own discretion (such as those that are locked or expected to persist for the vehicle lifetime).""")
+PARAM_RESET_CONFIG_DEFAULT = 2
+enums["PREFLIGHT_STORAGE_PARAMETER_ACTION"][2] = EnumEntry("PARAM_RESET_CONFIG_DEFAULT", """Reset all user configurable parameters to their default value (including airframe selection, sensor calibration data, safety settings, and so on). Does not reset values that contain operation counters and vehicle computed statistics.""")
 PARAM_RESET_SENSOR_DEFAULT = 3
 enums["PREFLIGHT_STORAGE_PARAMETER_ACTION"][3] = EnumEntry("PARAM_RESET_SENSOR_DEFAULT", """Reset only sensor calibration parameters to factory defaults (or firmware default if not available)""")
 PARAM_RESET_ALL_DEFAULT = 4
-enums["PREFLIGHT_STORAGE_PARAMETER_ACTION"][4] = EnumEntry("PARAM_RESET_ALL_DEFAULT", """Reset all parameters to default values.""")
+enums["PREFLIGHT_STORAGE_PARAMETER_ACTION"][4] = EnumEntry("PARAM_RESET_ALL_DEFAULT", """Reset all parameters, including operation counters, to default values""")
 PREFLIGHT_STORAGE_PARAMETER_ACTION_ENUM_END = 5
 enums["PREFLIGHT_STORAGE_PARAMETER_ACTION"][5] = EnumEntry("PREFLIGHT_STORAGE_PARAMETER_ACTION_ENUM_END", """""")
 
@@ -1084,10 +1180,8 @@ REBOOT_SHUTDOWN_ACTION_REBOOT_TO_BOOTLOADER = 3
 enums["REBOOT_SHUTDOWN_ACTION"][3] = EnumEntry("REBOOT_SHUTDOWN_ACTION_REBOOT_TO_BOOTLOADER", """Reboot component and keep it in the bootloader until upgraded.""")
 REBOOT_SHUTDOWN_ACTION_POWER_ON = 4
 enums["REBOOT_SHUTDOWN_ACTION"][4] = EnumEntry("REBOOT_SHUTDOWN_ACTION_POWER_ON", """Power on component. Do nothing if component is already powered (ACK command with MAV_RESULT_ACCEPTED).""")
-REBOOT_SHUTDOWN_ACTION_REBOOT_TO_MASS_STORAGE = 5
-enums["REBOOT_SHUTDOWN_ACTION"][5] = EnumEntry("REBOOT_SHUTDOWN_ACTION_REBOOT_TO_MASS_STORAGE", """Reboot component into a mass storage mode if supported.""")
-REBOOT_SHUTDOWN_ACTION_ENUM_END = 6
-enums["REBOOT_SHUTDOWN_ACTION"][6] = EnumEntry("REBOOT_SHUTDOWN_ACTION_ENUM_END", """""")
+REBOOT_SHUTDOWN_ACTION_ENUM_END = 5
+enums["REBOOT_SHUTDOWN_ACTION"][5] = EnumEntry("REBOOT_SHUTDOWN_ACTION_ENUM_END", """""")
 
 # REBOOT_SHUTDOWN_CONDITIONS
 enums["REBOOT_SHUTDOWN_CONDITIONS"] = Enum()
@@ -1098,44 +1192,6 @@ REBOOT_SHUTDOWN_CONDITIONS_FORCE = 20190226
 enums["REBOOT_SHUTDOWN_CONDITIONS"][20190226] = EnumEntry("REBOOT_SHUTDOWN_CONDITIONS_FORCE", """Force reboot/shutdown of the autopilot/component regardless of system state.""")
 REBOOT_SHUTDOWN_CONDITIONS_ENUM_END = 20190227
 enums["REBOOT_SHUTDOWN_CONDITIONS"][20190227] = EnumEntry("REBOOT_SHUTDOWN_CONDITIONS_ENUM_END", """""")
-
-# PREFLIGHT_CALIBRATION_MAGNETOMETER
-enums["PREFLIGHT_CALIBRATION_MAGNETOMETER"] = Enum()
-enums["PREFLIGHT_CALIBRATION_MAGNETOMETER"].bitmask = False
-PREFLIGHT_CALIBRATION_MAGNETOMETER_NONE = 0
-enums["PREFLIGHT_CALIBRATION_MAGNETOMETER"][0] = EnumEntry("PREFLIGHT_CALIBRATION_MAGNETOMETER_NONE", """No action.""")
-PREFLIGHT_CALIBRATION_MAGNETOMETER_START = 1
-enums["PREFLIGHT_CALIBRATION_MAGNETOMETER"][1] = EnumEntry("PREFLIGHT_CALIBRATION_MAGNETOMETER_START", """Start magnetometer calibration.""")
-PREFLIGHT_CALIBRATION_MAGNETOMETER_FORCE_SAVE = 76
-enums["PREFLIGHT_CALIBRATION_MAGNETOMETER"][76] = EnumEntry("PREFLIGHT_CALIBRATION_MAGNETOMETER_FORCE_SAVE", """Force-accept the existing compass calibration as valid without re-running it. Useful after a parameter reload that cleared calibration validity flags.""")
-PREFLIGHT_CALIBRATION_MAGNETOMETER_ENUM_END = 77
-enums["PREFLIGHT_CALIBRATION_MAGNETOMETER"][77] = EnumEntry("PREFLIGHT_CALIBRATION_MAGNETOMETER_ENUM_END", """""")
-
-# PREFLIGHT_CALIBRATION_ACCELEROMETER
-enums["PREFLIGHT_CALIBRATION_ACCELEROMETER"] = Enum()
-enums["PREFLIGHT_CALIBRATION_ACCELEROMETER"].bitmask = False
-PREFLIGHT_CALIBRATION_ACCELEROMETER_NONE = 0
-enums["PREFLIGHT_CALIBRATION_ACCELEROMETER"][0] = EnumEntry("PREFLIGHT_CALIBRATION_ACCELEROMETER_NONE", """No action.""")
-PREFLIGHT_CALIBRATION_ACCELEROMETER_FULL = 1
-enums["PREFLIGHT_CALIBRATION_ACCELEROMETER"][1] = EnumEntry("PREFLIGHT_CALIBRATION_ACCELEROMETER_FULL", """Full 6-position accelerometer calibration.""")
-PREFLIGHT_CALIBRATION_ACCELEROMETER_TRIM = 2
-enums["PREFLIGHT_CALIBRATION_ACCELEROMETER"][2] = EnumEntry("PREFLIGHT_CALIBRATION_ACCELEROMETER_TRIM", """Board level (trim) calibration.""")
-PREFLIGHT_CALIBRATION_ACCELEROMETER_TEMPERATURE = 3
-enums["PREFLIGHT_CALIBRATION_ACCELEROMETER"][3] = EnumEntry("PREFLIGHT_CALIBRATION_ACCELEROMETER_TEMPERATURE", """Accelerometer temperature calibration.""")
-PREFLIGHT_CALIBRATION_ACCELEROMETER_SIMPLE = 4
-enums["PREFLIGHT_CALIBRATION_ACCELEROMETER"][4] = EnumEntry("PREFLIGHT_CALIBRATION_ACCELEROMETER_SIMPLE", """Simple accelerometer calibration.""")
-PREFLIGHT_CALIBRATION_ACCELEROMETER_FORCE_SAVE = 76
-enums["PREFLIGHT_CALIBRATION_ACCELEROMETER"][76] = EnumEntry("PREFLIGHT_CALIBRATION_ACCELEROMETER_FORCE_SAVE", """Force-accept the existing accelerometer calibration as valid without re-running it. Useful after a parameter reload that cleared calibration validity flags.""")
-PREFLIGHT_CALIBRATION_ACCELEROMETER_ENUM_END = 77
-enums["PREFLIGHT_CALIBRATION_ACCELEROMETER"][77] = EnumEntry("PREFLIGHT_CALIBRATION_ACCELEROMETER_ENUM_END", """""")
-
-# NAV_TAKEOFF_FLAGS
-enums["NAV_TAKEOFF_FLAGS"] = Enum()
-enums["NAV_TAKEOFF_FLAGS"].bitmask = True
-NAV_TAKEOFF_FLAGS_HORIZONTAL_POSITION_NOT_REQUIRED = 1
-enums["NAV_TAKEOFF_FLAGS"][1] = EnumEntry("NAV_TAKEOFF_FLAGS_HORIZONTAL_POSITION_NOT_REQUIRED", """Accept the command even if the autopilot does not have control over its horizontal position (note that it might not have altitude control either).""")
-NAV_TAKEOFF_FLAGS_ENUM_END = 2
-enums["NAV_TAKEOFF_FLAGS"][2] = EnumEntry("NAV_TAKEOFF_FLAGS_ENUM_END", """""")
 
 # MAV_CMD
 enums["MAV_CMD"] = Enum()
@@ -1177,10 +1233,12 @@ enums["MAV_CMD"][18] = EnumEntry("MAV_CMD_NAV_LOITER_TURNS", """Loiter around th
 enums["MAV_CMD"][18].has_location = True
 enums["MAV_CMD"][18].param[1] = """Number of turns."""
 enums["MAV_CMD"][18].label[1] = """Turns"""
-enums["MAV_CMD"][18].param[2] = """Empty"""
-enums["MAV_CMD"][18].param[3] = """Radius around waypoint. If positive loiter clockwise, else counter-clockwise"""
+enums["MAV_CMD"][18].param[2] = """Leave loiter circle only when track heads towards the next waypoint (MAV_BOOL_FALSE: Leave when turns complete). Values not equal to 0 or 1 are invalid."""
+enums["MAV_CMD"][18].label[2] = """Heading Required"""
+enums["MAV_CMD"][18].param[3] = """Loiter radius around waypoint for forward-only moving vehicles (not multicopters). If positive loiter clockwise, else counter-clockwise"""
 enums["MAV_CMD"][18].label[3] = """Radius"""
-enums["MAV_CMD"][18].param[4] = """Forward moving aircraft this sets exit xtrack location: 0 for center of loiter wp, 1 for exit location. Else, this is desired yaw angle. NaN to use the current system yaw heading mode (e.g. yaw towards next waypoint, yaw to home, etc.)."""
+enums["MAV_CMD"][18].param[4] = """Loiter circle exit location and/or path to next waypoint ("xtrack") for forward-only moving vehicles (not multicopters). 0 for the vehicle to converge towards the center xtrack when it leaves the loiter (the line between the centers of the current and next waypoint), 1 to converge to the direct line between the location that the vehicle exits the loiter radius and the next waypoint. Otherwise the angle (in degrees) between the tangent of the loiter circle and the center xtrack at which the vehicle must leave the loiter (and converge to the center xtrack). NaN to use the current system default xtrack behaviour."""
+enums["MAV_CMD"][18].label[4] = """Xtrack Location"""
 enums["MAV_CMD"][18].param[5] = """Latitude"""
 enums["MAV_CMD"][18].label[5] = """Latitude"""
 enums["MAV_CMD"][18].param[6] = """Longitude"""
@@ -1188,14 +1246,16 @@ enums["MAV_CMD"][18].label[6] = """Longitude"""
 enums["MAV_CMD"][18].param[7] = """Altitude"""
 enums["MAV_CMD"][18].label[7] = """Altitude"""
 MAV_CMD_NAV_LOITER_TIME = 19
-enums["MAV_CMD"][19] = EnumEntry("MAV_CMD_NAV_LOITER_TIME", """Loiter around this waypoint for X seconds""")
+enums["MAV_CMD"][19] = EnumEntry("MAV_CMD_NAV_LOITER_TIME", """Loiter at the specified latitude, longitude and altitude for a certain amount of time. Multicopter vehicles stop at the point (within a vehicle-specific acceptance radius). Forward-only moving vehicles (e.g. fixed-wing) circle the point with the specified radius/direction. If the Heading Required parameter (2) is non-zero forward moving aircraft will only leave the loiter circle once heading towards the next waypoint.""")
 enums["MAV_CMD"][19].has_location = True
-enums["MAV_CMD"][19].param[1] = """Loiter time."""
+enums["MAV_CMD"][19].param[1] = """Loiter time (only starts once Lat, Lon and Alt is reached)."""
 enums["MAV_CMD"][19].label[1] = """Time"""
-enums["MAV_CMD"][19].param[2] = """Empty"""
-enums["MAV_CMD"][19].param[3] = """Radius around waypoint. If positive loiter clockwise, else counter-clockwise."""
+enums["MAV_CMD"][19].param[2] = """Leave loiter circle only when track heading towards the next waypoint (MAV_BOOL_FALSE: Leave on time expiry). Values not equal to 0 or 1 are invalid."""
+enums["MAV_CMD"][19].label[2] = """Heading Required"""
+enums["MAV_CMD"][19].param[3] = """Loiter radius around waypoint for forward-only moving vehicles (not multicopters). If positive loiter clockwise, else counter-clockwise."""
 enums["MAV_CMD"][19].label[3] = """Radius"""
-enums["MAV_CMD"][19].param[4] = """Forward moving aircraft this sets exit xtrack location: 0 for center of loiter wp, 1 for exit location. Else, this is desired yaw angle.  NaN to use the current system yaw heading mode (e.g. yaw towards next waypoint, yaw to home, etc.)."""
+enums["MAV_CMD"][19].param[4] = """Loiter circle exit location and/or path to next waypoint ("xtrack") for forward-only moving vehicles (not multicopters). 0 for the vehicle to converge towards the center xtrack when it leaves the loiter (the line between the centers of the current and next waypoint), 1 to converge to the direct line between the location that the vehicle exits the loiter radius and the next waypoint. Otherwise the angle (in degrees) between the tangent of the loiter circle and the center xtrack at which the vehicle must leave the loiter (and converge to the center xtrack). NaN to use the current system default xtrack behaviour."""
+enums["MAV_CMD"][19].label[4] = """Xtrack Location"""
 enums["MAV_CMD"][19].param[5] = """Latitude"""
 enums["MAV_CMD"][19].label[5] = """Latitude"""
 enums["MAV_CMD"][19].param[6] = """Longitude"""
@@ -1233,8 +1293,7 @@ enums["MAV_CMD"][22].has_location = True
 enums["MAV_CMD"][22].param[1] = """Minimum pitch (if airspeed sensor present), desired pitch without sensor"""
 enums["MAV_CMD"][22].label[1] = """Pitch"""
 enums["MAV_CMD"][22].param[2] = """Empty"""
-enums["MAV_CMD"][22].param[3] = """Bitmask of options flags."""
-enums["MAV_CMD"][22].label[3] = """Flags"""
+enums["MAV_CMD"][22].param[3] = """Empty"""
 enums["MAV_CMD"][22].param[4] = """Yaw angle (if magnetometer present), ignored without magnetometer. NaN to use the current system yaw heading mode (e.g. yaw towards next waypoint, yaw to home, etc.)."""
 enums["MAV_CMD"][22].label[4] = """Yaw"""
 enums["MAV_CMD"][22].param[5] = """Latitude"""
@@ -1312,7 +1371,7 @@ enums["MAV_CMD"][31].label[1] = """Heading Required"""
 enums["MAV_CMD"][31].param[2] = """Loiter radius around waypoint for forward-only moving vehicles (not multicopters). If positive loiter clockwise, negative counter-clockwise, 0 means no change to standard loiter."""
 enums["MAV_CMD"][31].label[2] = """Radius"""
 enums["MAV_CMD"][31].param[3] = """Empty"""
-enums["MAV_CMD"][31].param[4] = """Forward moving aircraft this sets exit xtrack location: 0 for center of loiter wp, 1 for exit location"""
+enums["MAV_CMD"][31].param[4] = """Loiter circle exit location and/or path to next waypoint ("xtrack") for forward-only moving vehicles (not multicopters). 0 for the vehicle to converge towards the center xtrack when it leaves the loiter (the line between the centers of the current and next waypoint), 1 to converge to the direct line between the location that the vehicle exits the loiter radius and the next waypoint. Otherwise the angle (in degrees) between the tangent of the loiter circle and the center xtrack at which the vehicle must leave the loiter (and converge to the center xtrack). NaN to use the current system default xtrack behaviour."""
 enums["MAV_CMD"][31].label[4] = """Xtrack Location"""
 enums["MAV_CMD"][31].param[5] = """Latitude"""
 enums["MAV_CMD"][31].label[5] = """Latitude"""
@@ -1406,26 +1465,6 @@ enums["MAV_CMD"][35].param[
 ] = """Center point altitude MSL/Z coordinate according to MAV_FRAME. If no MAV_FRAME specified, MAV_FRAME_GLOBAL is assumed.
         INT32_MAX or NaN: Use current vehicle altitude."""
 enums["MAV_CMD"][35].label[7] = """Altitude/Z"""
-MAV_CMD_NAV_ARC_WAYPOINT = 36
-enums["MAV_CMD"][36] = EnumEntry(
-    "MAV_CMD_NAV_ARC_WAYPOINT",
-    """Circular arc path waypoint.
-          This defines the end/exit point and angle (param1) of an arc path from the previous waypoint. A position is required before this command to define the start of the arc (e.g. current position, a MAV_CMD_NAV_WAYPOINT, or a MAV_CMD_NAV_ARC_WAYPOINT).
-          The resulting path is a circular arc in the NE frame, with the difference in height being defined by the difference in waypoint altitudes.
-        """,
-)
-enums["MAV_CMD"][36].has_location = True
-enums["MAV_CMD"][36].param[1] = """The angle in degrees from the starting position to the exit position of the arc in the NE frame. Positive values are CW arcs and negative values are CCW arcs."""
-enums["MAV_CMD"][36].label[1] = """Arc Angle"""
-enums["MAV_CMD"][36].param[2] = """Reserved (default:0)"""
-enums["MAV_CMD"][36].param[3] = """Reserved (default:0)"""
-enums["MAV_CMD"][36].param[4] = """Reserved (default:0)"""
-enums["MAV_CMD"][36].param[5] = """Latitude"""
-enums["MAV_CMD"][36].label[5] = """Latitude"""
-enums["MAV_CMD"][36].param[6] = """Longitude"""
-enums["MAV_CMD"][36].label[6] = """Longitude"""
-enums["MAV_CMD"][36].param[7] = """Altitude"""
-enums["MAV_CMD"][36].label[7] = """Altitude"""
 MAV_CMD_NAV_ROI = 80
 enums["MAV_CMD"][80] = EnumEntry("MAV_CMD_NAV_ROI", """Sets the region of interest (ROI) for a sensor set or the vehicle itself. This can then be used by the vehicle's control system to control the vehicle attitude and the attitude of various sensors such as cameras.""")
 enums["MAV_CMD"][80].has_location = True
@@ -1501,7 +1540,7 @@ enums["MAV_CMD"][85].param[5] = """Latitude"""
 enums["MAV_CMD"][85].label[5] = """Latitude"""
 enums["MAV_CMD"][85].param[6] = """Longitude"""
 enums["MAV_CMD"][85].label[6] = """Longitude"""
-enums["MAV_CMD"][85].param[7] = """Altitude (ground level)"""
+enums["MAV_CMD"][85].param[7] = """Altitude (ground level) relative to the current coordinate frame. NaN to use system default landing altitude (ignore value)."""
 enums["MAV_CMD"][85].label[7] = """Ground Altitude"""
 MAV_CMD_NAV_GUIDED_ENABLE = 92
 enums["MAV_CMD"][92] = EnumEntry("MAV_CMD_NAV_GUIDED_ENABLE", """Hand control over to an external controller""")
@@ -1650,9 +1689,12 @@ enums["MAV_CMD"][179] = EnumEntry(
 enums["MAV_CMD"][179].has_location = True
 enums["MAV_CMD"][179].param[1] = """Use current location (MAV_BOOL_FALSE: use specified location). Values not equal to 0 or 1 are invalid."""
 enums["MAV_CMD"][179].label[1] = """Use Current"""
-enums["MAV_CMD"][179].param[2] = """Empty"""
-enums["MAV_CMD"][179].param[3] = """Empty"""
-enums["MAV_CMD"][179].param[4] = """Empty"""
+enums["MAV_CMD"][179].param[2] = """Roll angle (of surface). Range: -180..180 degrees. NAN or 0 means value not set. 0.01 indicates zero roll."""
+enums["MAV_CMD"][179].label[2] = """Roll"""
+enums["MAV_CMD"][179].param[3] = """Pitch angle (of surface). Range: -90..90 degrees. NAN or 0 means value not set. 0.01 means zero pitch."""
+enums["MAV_CMD"][179].label[3] = """Pitch"""
+enums["MAV_CMD"][179].param[4] = """Yaw angle. NaN to use default heading. Range: -180..180 degrees."""
+enums["MAV_CMD"][179].label[4] = """Yaw"""
 enums["MAV_CMD"][179].param[5] = """Latitude"""
 enums["MAV_CMD"][179].label[5] = """Latitude"""
 enums["MAV_CMD"][179].param[6] = """Longitude"""
@@ -1718,8 +1760,18 @@ enums["MAV_CMD"][184].param[5] = """Empty"""
 enums["MAV_CMD"][184].param[6] = """Empty"""
 enums["MAV_CMD"][184].param[7] = """Empty"""
 MAV_CMD_DO_FLIGHTTERMINATION = 185
-enums["MAV_CMD"][185] = EnumEntry("MAV_CMD_DO_FLIGHTTERMINATION", """Terminate flight immediately""")
-enums["MAV_CMD"][185].param[1] = """Flight termination activated if > 0.5"""
+enums["MAV_CMD"][185] = EnumEntry(
+    "MAV_CMD_DO_FLIGHTTERMINATION",
+    """Terminate flight immediately.
+          Flight termination immediately and irreversibly terminates the current flight, returning the vehicle to ground.
+          The vehicle will ignore RC or other input until it has been power-cycled.
+          Termination may trigger safety measures, including: disabling motors and deployment of parachute on multicopters, and setting flight surfaces to initiate a landing pattern on fixed-wing).
+          On multicopters without a parachute it may trigger a crash landing.
+          Support for this command can be tested using the protocol bit: MAV_PROTOCOL_CAPABILITY_FLIGHT_TERMINATION.
+          Support for this command can also be tested by sending the command with param1=0 (< 0.5); the ACK should be either MAV_RESULT_FAILED or MAV_RESULT_UNSUPPORTED.
+        """,
+)
+enums["MAV_CMD"][185].param[1] = """Flight termination activated if > 0.5. Otherwise not activated and ACK with MAV_RESULT_FAILED."""
 enums["MAV_CMD"][185].label[1] = """Terminate"""
 enums["MAV_CMD"][185].param[2] = """Empty"""
 enums["MAV_CMD"][185].param[3] = """Empty"""
@@ -1748,17 +1800,9 @@ enums["MAV_CMD"][187].param[3] = """Actuator 3 value, scaled from [-1 to 1]. NaN
 enums["MAV_CMD"][187].label[3] = """Actuator 3"""
 enums["MAV_CMD"][187].param[4] = """Actuator 4 value, scaled from [-1 to 1]. NaN to ignore."""
 enums["MAV_CMD"][187].label[4] = """Actuator 4"""
-enums["MAV_CMD"][187].param[
-    5
-] = """Actuator 5 value.
-          If sent in COMMAND_LONG: value is scaled from [-1 to 1]. NaN to ignore.
-          If sent in COMMAND_INT or MISSION_ITEM_INT: value is scaled by 1e7. INT32_MAX to ignore."""
+enums["MAV_CMD"][187].param[5] = """Actuator 5 value, scaled from [-1 to 1]. NaN to ignore."""
 enums["MAV_CMD"][187].label[5] = """Actuator 5"""
-enums["MAV_CMD"][187].param[
-    6
-] = """Actuator 6 value.
-          If sent in COMMAND_LONG: value is scaled from [-1 to 1]. NaN to ignore.
-          If sent in COMMAND_INT or MISSION_ITEM_INT: value is scaled by 1e7. INT32_MAX to ignore."""
+enums["MAV_CMD"][187].param[6] = """Actuator 6 value, scaled from [-1 to 1]. NaN to ignore."""
 enums["MAV_CMD"][187].label[6] = """Actuator 6"""
 enums["MAV_CMD"][187].param[7] = """Index of actuator set (i.e if set to 1, Actuator 1 becomes Actuator 7)"""
 enums["MAV_CMD"][187].label[7] = """Index"""
@@ -1871,7 +1915,7 @@ enums["MAV_CMD"][194].param[5] = """Empty"""
 enums["MAV_CMD"][194].param[6] = """Empty"""
 enums["MAV_CMD"][194].param[7] = """Empty"""
 MAV_CMD_DO_SET_ROI_LOCATION = 195
-enums["MAV_CMD"][195] = EnumEntry("MAV_CMD_DO_SET_ROI_LOCATION", """Sets the region of interest (ROI) to a location. This can then be used by the vehicle's control system to control the vehicle attitude and the attitude of various sensors such as cameras.""")
+enums["MAV_CMD"][195] = EnumEntry("MAV_CMD_DO_SET_ROI_LOCATION", """Sets the region of interest (ROI) to a location. This can then be used by the vehicle's control system to control the vehicle attitude and the attitude of various sensors such as cameras. This command can be sent to a gimbal manager but not to a gimbal device. A gimbal is not to react to this message.""")
 enums["MAV_CMD"][195].has_location = True
 enums["MAV_CMD"][195].param[1] = """Component ID of gimbal device to address (or 1-6 for non-MAVLink gimbal), 0 for all gimbal device components. Send command multiple times for more than one gimbal (but not all gimbals)."""
 enums["MAV_CMD"][195].label[1] = """Gimbal device ID"""
@@ -1885,7 +1929,7 @@ enums["MAV_CMD"][195].label[6] = """Longitude"""
 enums["MAV_CMD"][195].param[7] = """Altitude of ROI location"""
 enums["MAV_CMD"][195].label[7] = """Altitude"""
 MAV_CMD_DO_SET_ROI_WPNEXT_OFFSET = 196
-enums["MAV_CMD"][196] = EnumEntry("MAV_CMD_DO_SET_ROI_WPNEXT_OFFSET", """Sets the region of interest (ROI) to be toward next waypoint, with optional pitch/roll/yaw offset. This can then be used by the vehicle's control system to control the vehicle attitude and the attitude of various sensors such as cameras.""")
+enums["MAV_CMD"][196] = EnumEntry("MAV_CMD_DO_SET_ROI_WPNEXT_OFFSET", """Sets the region of interest (ROI) to be toward next waypoint, with optional pitch/roll/yaw offset. This can then be used by the vehicle's control system to control the vehicle attitude and the attitude of various sensors such as cameras. This command can be sent to a gimbal manager but not to a gimbal device. A gimbal device is not to react to this message.""")
 enums["MAV_CMD"][196].param[1] = """Component ID of gimbal device to address (or 1-6 for non-MAVLink gimbal), 0 for all gimbal device components. Send command multiple times for more than one gimbal (but not all gimbals)."""
 enums["MAV_CMD"][196].label[1] = """Gimbal device ID"""
 enums["MAV_CMD"][196].param[2] = """Empty"""
@@ -1898,7 +1942,7 @@ enums["MAV_CMD"][196].label[6] = """Roll Offset"""
 enums["MAV_CMD"][196].param[7] = """Yaw offset from next waypoint, positive yawing to the right"""
 enums["MAV_CMD"][196].label[7] = """Yaw Offset"""
 MAV_CMD_DO_SET_ROI_NONE = 197
-enums["MAV_CMD"][197] = EnumEntry("MAV_CMD_DO_SET_ROI_NONE", """Cancels any previous ROI command returning the vehicle/sensors to default flight characteristics. This can then be used by the vehicle's control system to control the vehicle attitude and the attitude of various sensors such as cameras.""")
+enums["MAV_CMD"][197] = EnumEntry("MAV_CMD_DO_SET_ROI_NONE", """Cancels any previous ROI command returning the vehicle/sensors to default flight characteristics. This can then be used by the vehicle's control system to control the vehicle attitude and the attitude of various sensors such as cameras. This command can be sent to a gimbal manager but not to a gimbal device. A gimbal device is not to react to this message. After this command the gimbal manager should go back to manual input if available, and otherwise assume a neutral position.""")
 enums["MAV_CMD"][197].param[1] = """Component ID of gimbal device to address (or 1-6 for non-MAVLink gimbal), 0 for all gimbal device components. Send command multiple times for more than one gimbal (but not all gimbals)."""
 enums["MAV_CMD"][197].label[1] = """Gimbal device ID"""
 enums["MAV_CMD"][197].param[2] = """Empty"""
@@ -1908,7 +1952,7 @@ enums["MAV_CMD"][197].param[5] = """Empty"""
 enums["MAV_CMD"][197].param[6] = """Empty"""
 enums["MAV_CMD"][197].param[7] = """Empty"""
 MAV_CMD_DO_SET_ROI_SYSID = 198
-enums["MAV_CMD"][198] = EnumEntry("MAV_CMD_DO_SET_ROI_SYSID", """Mount tracks system with specified system ID. Determination of target vehicle position may be done with GLOBAL_POSITION_INT or any other means.""")
+enums["MAV_CMD"][198] = EnumEntry("MAV_CMD_DO_SET_ROI_SYSID", """Mount tracks system with specified system ID. Determination of target vehicle position may be done with GLOBAL_POSITION_INT or any other means. This command can be sent to a gimbal manager but not to a gimbal device. A gimbal device is not to react to this message.""")
 enums["MAV_CMD"][198].param[1] = """System ID"""
 enums["MAV_CMD"][198].label[1] = """System ID"""
 enums["MAV_CMD"][198].param[2] = """Component ID of gimbal device to address (or 1-6 for non-MAVLink gimbal), 0 for all gimbal device components. Send command multiple times for more than one gimbal (but not all gimbals)."""
@@ -1941,9 +1985,9 @@ enums["MAV_CMD"][201].label[2] = """WP Index"""
 enums["MAV_CMD"][201].param[3] = """Region of interest index. (allows a vehicle to manage multiple ROI's)"""
 enums["MAV_CMD"][201].label[3] = """ROI Index"""
 enums["MAV_CMD"][201].param[4] = """Empty"""
-enums["MAV_CMD"][201].param[5] = """x the location of the fixed ROI (see MAV_FRAME)"""
-enums["MAV_CMD"][201].param[6] = """y"""
-enums["MAV_CMD"][201].param[7] = """z"""
+enums["MAV_CMD"][201].param[5] = """MAV_ROI_WPNEXT: pitch offset from next waypoint, MAV_ROI_LOCATION: latitude"""
+enums["MAV_CMD"][201].param[6] = """MAV_ROI_WPNEXT: roll offset from next waypoint, MAV_ROI_LOCATION: longitude"""
+enums["MAV_CMD"][201].param[7] = """MAV_ROI_WPNEXT: yaw offset from next waypoint, MAV_ROI_LOCATION: altitude"""
 MAV_CMD_DO_DIGICAM_CONFIGURE = 202
 enums["MAV_CMD"][202] = EnumEntry("MAV_CMD_DO_DIGICAM_CONFIGURE", """Configure digital camera. This is a fallback message for systems that have not yet implemented PARAM_EXT_XXX messages and camera definition files (see https://mavlink.io/en/services/camera_def.html ).""")
 enums["MAV_CMD"][202].param[1] = """Modes: P, TV, AV, M, Etc."""
@@ -1986,17 +2030,26 @@ enums["MAV_CMD"][204].param[3] = """Stabilize pitch (MAV_BOOL_TRUE). Values not 
 enums["MAV_CMD"][204].label[3] = """Stabilize Pitch"""
 enums["MAV_CMD"][204].param[4] = """Stabilize yaw (MAV_BOOL_TRUE). Values not equal to 0 or 1 are invalid."""
 enums["MAV_CMD"][204].label[4] = """Stabilize Yaw"""
-enums["MAV_CMD"][204].param[5] = """Empty"""
-enums["MAV_CMD"][204].param[6] = """Empty"""
-enums["MAV_CMD"][204].param[7] = """Empty"""
+enums["MAV_CMD"][204].param[5] = """Roll input (0 = angle body frame, 1 = angular rate, 2 = angle absolute frame)"""
+enums["MAV_CMD"][204].label[5] = """Roll Input Mode"""
+enums["MAV_CMD"][204].param[6] = """Pitch input (0 = angle body frame, 1 = angular rate, 2 = angle absolute frame)"""
+enums["MAV_CMD"][204].label[6] = """Pitch Input Mode"""
+enums["MAV_CMD"][204].param[7] = """Yaw input (0 = angle body frame, 1 = angular rate, 2 = angle absolute frame)"""
+enums["MAV_CMD"][204].label[7] = """Yaw Input Mode"""
 MAV_CMD_DO_MOUNT_CONTROL = 205
 enums["MAV_CMD"][205] = EnumEntry("MAV_CMD_DO_MOUNT_CONTROL", """Mission command to control a camera or antenna mount""")
-enums["MAV_CMD"][205].param[1] = """pitch (WIP: DEPRECATED: or lat in degrees) depending on mount mode."""
-enums["MAV_CMD"][205].param[2] = """roll (WIP: DEPRECATED: or lon in degrees) depending on mount mode."""
-enums["MAV_CMD"][205].param[3] = """yaw (WIP: DEPRECATED: or alt in meters) depending on mount mode."""
-enums["MAV_CMD"][205].param[4] = """WIP: alt in meters depending on mount mode."""
-enums["MAV_CMD"][205].param[5] = """WIP: latitude in degrees * 1E7, set if appropriate mount mode."""
-enums["MAV_CMD"][205].param[6] = """WIP: longitude in degrees * 1E7, set if appropriate mount mode."""
+enums["MAV_CMD"][205].param[1] = """pitch depending on mount mode (degrees or degrees/second depending on pitch input)."""
+enums["MAV_CMD"][205].label[1] = """Pitch"""
+enums["MAV_CMD"][205].param[2] = """roll depending on mount mode (degrees or degrees/second depending on roll input)."""
+enums["MAV_CMD"][205].label[2] = """Roll"""
+enums["MAV_CMD"][205].param[3] = """yaw depending on mount mode (degrees or degrees/second depending on yaw input)."""
+enums["MAV_CMD"][205].label[3] = """Yaw"""
+enums["MAV_CMD"][205].param[4] = """altitude depending on mount mode."""
+enums["MAV_CMD"][205].label[4] = """Altitude"""
+enums["MAV_CMD"][205].param[5] = """latitude, set if appropriate mount mode."""
+enums["MAV_CMD"][205].label[5] = """Latitude"""
+enums["MAV_CMD"][205].param[6] = """longitude, set if appropriate mount mode."""
+enums["MAV_CMD"][205].label[6] = """Longitude"""
 enums["MAV_CMD"][205].param[7] = """Mount mode."""
 enums["MAV_CMD"][205].label[7] = """Mode"""
 MAV_CMD_DO_SET_CAM_TRIGG_DIST = 206
@@ -2025,7 +2078,7 @@ enums["MAV_CMD"][207] = EnumEntry(
 )
 enums["MAV_CMD"][207].param[1] = """enable? (0=disable, 1=enable, 2=disable_floor_only)"""
 enums["MAV_CMD"][207].label[1] = """Enable"""
-enums["MAV_CMD"][207].param[2] = """Fence types to enable or disable as a bitmask. 0: all fences should be enabled or disabled (parameter is ignored, for compatibility reasons).Parameter is ignored if param1=2"""
+enums["MAV_CMD"][207].param[2] = """Fence types to enable or disable as a bitmask. 0: field is unused/all fences should be enabled or disabled (for compatibility reasons). Parameter is ignored if param1=2."""
 enums["MAV_CMD"][207].label[2] = """Types"""
 enums["MAV_CMD"][207].param[3] = """Empty"""
 enums["MAV_CMD"][207].param[4] = """Empty"""
@@ -2204,13 +2257,13 @@ MAV_CMD_PREFLIGHT_CALIBRATION = 241
 enums["MAV_CMD"][241] = EnumEntry("MAV_CMD_PREFLIGHT_CALIBRATION", """Trigger calibration. This command will be only accepted if in pre-flight mode. Except for Temperature Calibration, only one sensor should be set in a single message and all others should be zero.""")
 enums["MAV_CMD"][241].param[1] = """1: gyro calibration, 3: gyro temperature calibration"""
 enums["MAV_CMD"][241].label[1] = """Gyro Temperature"""
-enums["MAV_CMD"][241].param[2] = """Magnetometer calibration action."""
+enums["MAV_CMD"][241].param[2] = """Magnetometer calibration. Values not equal to 0 or 1 are invalid."""
 enums["MAV_CMD"][241].label[2] = """Magnetometer"""
 enums["MAV_CMD"][241].param[3] = """Ground pressure calibration. Values not equal to 0 or 1 are invalid."""
 enums["MAV_CMD"][241].label[3] = """Ground Pressure"""
 enums["MAV_CMD"][241].param[4] = """1: radio RC calibration, 2: RC trim calibration"""
 enums["MAV_CMD"][241].label[4] = """Remote Control"""
-enums["MAV_CMD"][241].param[5] = """Accelerometer calibration action."""
+enums["MAV_CMD"][241].param[5] = """1: accelerometer calibration, 2: board level calibration, 3: accelerometer temperature calibration, 4: simple accelerometer calibration"""
 enums["MAV_CMD"][241].label[5] = """Accelerometer"""
 enums["MAV_CMD"][241].param[6] = """1: APM: compass/motor interference calibration (PX4: airspeed calibration, deprecated), 2: airspeed calibration"""
 enums["MAV_CMD"][241].label[6] = """Compmot or Airspeed"""
@@ -2438,7 +2491,13 @@ enums["MAV_CMD"][500].param[5] = """Reserved (default:0)"""
 enums["MAV_CMD"][500].param[6] = """Reserved (default:0)"""
 enums["MAV_CMD"][500].param[7] = """Reserved (default:0)"""
 MAV_CMD_GET_MESSAGE_INTERVAL = 510
-enums["MAV_CMD"][510] = EnumEntry("MAV_CMD_GET_MESSAGE_INTERVAL", """Request the interval between messages for a particular MAVLink message ID. The receiver should ACK the command and then emit its response in a MESSAGE_INTERVAL message.""")
+enums["MAV_CMD"][510] = EnumEntry(
+    "MAV_CMD_GET_MESSAGE_INTERVAL",
+    """
+          Request the interval between messages for a particular MAVLink message ID.
+          The receiver should ACK the command and then emit its response in a MESSAGE_INTERVAL message.
+        """,
+)
 enums["MAV_CMD"][510].param[1] = """The MAVLink message ID"""
 enums["MAV_CMD"][510].label[1] = """Message ID"""
 enums["MAV_CMD"][510].param[2] = """Reserved (default:0)"""
@@ -2451,12 +2510,16 @@ MAV_CMD_SET_MESSAGE_INTERVAL = 511
 enums["MAV_CMD"][511] = EnumEntry("MAV_CMD_SET_MESSAGE_INTERVAL", """Set the interval between messages for a particular MAVLink message ID. This interface replaces REQUEST_DATA_STREAM.""")
 enums["MAV_CMD"][511].param[1] = """The MAVLink message ID"""
 enums["MAV_CMD"][511].label[1] = """Message ID"""
-enums["MAV_CMD"][511].param[2] = """The interval between two messages. Set to -1 to disable and 0 to request default rate."""
+enums["MAV_CMD"][511].param[2] = """The interval between two messages. -1: disable. 0: request default rate (which may be zero)."""
 enums["MAV_CMD"][511].label[2] = """Interval"""
-enums["MAV_CMD"][511].param[3] = """Reserved (default:0)"""
-enums["MAV_CMD"][511].param[4] = """Reserved (default:0)"""
-enums["MAV_CMD"][511].param[5] = """Reserved (default:0)"""
-enums["MAV_CMD"][511].param[6] = """Reserved (default:0)"""
+enums["MAV_CMD"][511].param[3] = """Use for index ID, if required. Otherwise, the use of this parameter (if any) must be defined in the requested message. By default assumed not used (0).  When used as an index ID, 0 means "all instances", "1" means the first instance in the sequence (the emitted message will have an id of 0 if message ids are 0-indexed, or 1 if index numbers start from one)."""
+enums["MAV_CMD"][511].label[3] = """Req Param 3"""
+enums["MAV_CMD"][511].param[4] = """The use of this parameter (if any), must be defined in the requested message. By default assumed not used (0)."""
+enums["MAV_CMD"][511].label[4] = """Req Param 4"""
+enums["MAV_CMD"][511].param[5] = """The use of this parameter (if any), must be defined in the requested message. By default assumed not used (0/NaN)."""
+enums["MAV_CMD"][511].label[5] = """Req Param 5"""
+enums["MAV_CMD"][511].param[6] = """The use of this parameter (if any), must be defined in the requested message. By default assumed not used (0/NaN)."""
+enums["MAV_CMD"][511].label[6] = """Req Param 6"""
 enums["MAV_CMD"][511].param[7] = """Target address of message stream (if message has target address fields). 0: Flight-stack default (recommended), 1: address of requester, 2: broadcast."""
 enums["MAV_CMD"][511].label[7] = """Response Target"""
 MAV_CMD_REQUEST_MESSAGE = 512
@@ -2530,9 +2593,9 @@ MAV_CMD_STORAGE_FORMAT = 526
 enums["MAV_CMD"][526] = EnumEntry("MAV_CMD_STORAGE_FORMAT", """Format a storage medium. Once format is complete, a STORAGE_INFORMATION message is sent. Use the command's target_component to target a specific component's storage.""")
 enums["MAV_CMD"][526].param[1] = """Storage ID (1 for first, 2 for second, etc.)"""
 enums["MAV_CMD"][526].label[1] = """Storage ID"""
-enums["MAV_CMD"][526].param[2] = """Format storage (and reset image log) (MAV_BOOL_TRUE). Values not equal to 0 or 1 are invalid."""
+enums["MAV_CMD"][526].param[2] = """Format storage (and reset image log). Values not equal to 0 or 1 are invalid."""
 enums["MAV_CMD"][526].label[2] = """Format"""
-enums["MAV_CMD"][526].param[3] = """Reset Image Log (without formatting storage medium) (MAV_BOOL_TRUE). This will reset CAMERA_CAPTURE_STATUS.image_count and CAMERA_IMAGE_CAPTURED.image_index. Values not equal to 0 or 1 are invalid."""
+enums["MAV_CMD"][526].param[3] = """Reset Image Log (without formatting storage medium). This will reset CAMERA_CAPTURE_STATUS.image_count and CAMERA_IMAGE_CAPTURED.image_index. Values not equal to 0 or 1 are invalid."""
 enums["MAV_CMD"][526].label[3] = """Reset Image Log"""
 enums["MAV_CMD"][526].param[4] = """Reserved (all remaining params)"""
 enums["MAV_CMD"][526].param[5] = """Reserved (default:0)"""
@@ -2591,7 +2654,7 @@ enums["MAV_CMD"][531].label[3] = """Target Camera ID"""
 enums["MAV_CMD"][531].param[4] = """Reserved (default:NaN)"""
 enums["MAV_CMD"][531].param[5] = """Reserved (default:0)"""
 enums["MAV_CMD"][531].param[6] = """Reserved (default:0)"""
-enums["MAV_CMD"][531].param[7] = """Reserved (default:NaN)"""
+enums["MAV_CMD"][531].param[7] = """Reserved (default:0)"""
 MAV_CMD_SET_CAMERA_FOCUS = 532
 enums["MAV_CMD"][532] = EnumEntry("MAV_CMD_SET_CAMERA_FOCUS", """Set camera focus. Camera must respond with a CAMERA_SETTINGS message (on success).""")
 enums["MAV_CMD"][532].param[1] = """Focus type"""
@@ -2603,7 +2666,7 @@ enums["MAV_CMD"][532].label[3] = """Target Camera ID"""
 enums["MAV_CMD"][532].param[4] = """Reserved (default:NaN)"""
 enums["MAV_CMD"][532].param[5] = """Reserved (default:0)"""
 enums["MAV_CMD"][532].param[6] = """Reserved (default:0)"""
-enums["MAV_CMD"][532].param[7] = """Reserved (default:NaN)"""
+enums["MAV_CMD"][532].param[7] = """Reserved (default:0)"""
 MAV_CMD_SET_STORAGE_USAGE = 533
 enums["MAV_CMD"][533] = EnumEntry(
     "MAV_CMD_SET_STORAGE_USAGE",
@@ -2919,9 +2982,10 @@ enums["MAV_CMD"][2800].param[6] = """Reserved (default:0)"""
 enums["MAV_CMD"][2800].param[7] = """Reserved (default:0)"""
 MAV_CMD_DO_VTOL_TRANSITION = 3000
 enums["MAV_CMD"][3000] = EnumEntry("MAV_CMD_DO_VTOL_TRANSITION", """Request VTOL transition""")
-enums["MAV_CMD"][3000].param[1] = """The target VTOL state. Only MAV_VTOL_STATE_MC and MAV_VTOL_STATE_FW can be used."""
+enums["MAV_CMD"][3000].param[1] = """The target VTOL state. For normal transitions, only MAV_VTOL_STATE_MC and MAV_VTOL_STATE_FW can be used."""
 enums["MAV_CMD"][3000].label[1] = """State"""
-enums["MAV_CMD"][3000].param[2] = """Reserved (default:0)"""
+enums["MAV_CMD"][3000].param[2] = """Force immediate transition to the specified MAV_VTOL_STATE. 1: Force immediate, 0: normal transition. Can be used, for example, to trigger an emergency "Quadchute". Caution: Can be dangerous/damage vehicle, depending on autopilot implementation of this command."""
+enums["MAV_CMD"][3000].label[2] = """Immediate"""
 enums["MAV_CMD"][3000].param[3] = """Reserved (default:0)"""
 enums["MAV_CMD"][3000].param[4] = """Reserved (default:0)"""
 enums["MAV_CMD"][3000].param[5] = """Reserved (default:0)"""
@@ -2932,7 +2996,7 @@ enums["MAV_CMD"][3001] = EnumEntry(
     "MAV_CMD_ARM_AUTHORIZATION_REQUEST",
     """Request authorization to arm the vehicle to a external entity, the arm authorizer is responsible to request all data that is needs from the vehicle before authorize or deny the request.
         If approved the COMMAND_ACK message progress field should be set with period of time that this authorization is valid in seconds.
-        If the authorization is denied COMMAND_ACK.result_param2 should be set with one of the reasons in MAV_ARM_AUTH_DENIED_REASON.
+        If the authorization is denied COMMAND_ACK.result_param2 should be set with one of the reasons in ARM_AUTH_DENIED_REASON.
         """,
 )
 enums["MAV_CMD"][3001].param[1] = """Vehicle system id, this way ground station can request arm authorization on behalf of any vehicle"""
@@ -3321,7 +3385,7 @@ enums["MAV_CMD"][31014].param[5] = """User defined"""
 enums["MAV_CMD"][31014].param[6] = """User defined"""
 enums["MAV_CMD"][31014].param[7] = """User defined"""
 MAV_CMD_CAN_FORWARD = 32000
-enums["MAV_CMD"][32000] = EnumEntry("MAV_CMD_CAN_FORWARD", """Request forwarding of CAN packets from the given CAN bus to this component via this MAVLink channel. CAN Frames are sent using CAN_FRAME and CANFD_FRAME messages""")
+enums["MAV_CMD"][32000] = EnumEntry("MAV_CMD_CAN_FORWARD", """Request forwarding of CAN packets from the given CAN bus to this component. CAN Frames are sent using CAN_FRAME and CANFD_FRAME messages""")
 enums["MAV_CMD"][32000].param[1] = """Bus number (0 to disable forwarding, 1 for first bus, 2 for 2nd bus, 3 for 3rd bus)."""
 enums["MAV_CMD"][32000].label[1] = """bus"""
 enums["MAV_CMD"][32000].param[2] = """Empty."""
@@ -3356,41 +3420,6 @@ enums["MAV_CMD"][42600].label[4] = """Rate"""
 enums["MAV_CMD"][42600].param[5] = """Empty."""
 enums["MAV_CMD"][42600].param[6] = """Empty."""
 enums["MAV_CMD"][42600].param[7] = """Empty."""
-MAV_CMD_GUIDED_CHANGE_SPEED = 43000
-enums["MAV_CMD"][43000] = EnumEntry("MAV_CMD_GUIDED_CHANGE_SPEED", """Change flight speed at a given rate. This slews the vehicle at a controllable rate between it's previous speed and the new one.""")
-enums["MAV_CMD"][43000].param[1] = """Airspeed or groundspeed."""
-enums["MAV_CMD"][43000].label[1] = """speed type"""
-enums["MAV_CMD"][43000].param[2] = """Target Speed"""
-enums["MAV_CMD"][43000].label[2] = """speed target"""
-enums["MAV_CMD"][43000].param[3] = """Acceleration rate, 0 to take effect instantly"""
-enums["MAV_CMD"][43000].label[3] = """speed rate-of-change"""
-enums["MAV_CMD"][43000].param[4] = """Reserved (default:0)"""
-enums["MAV_CMD"][43000].param[5] = """Reserved (default:0)"""
-enums["MAV_CMD"][43000].param[6] = """Reserved (default:0)"""
-enums["MAV_CMD"][43000].param[7] = """Reserved (default:0)"""
-MAV_CMD_GUIDED_CHANGE_ALTITUDE = 43001
-enums["MAV_CMD"][43001] = EnumEntry("MAV_CMD_GUIDED_CHANGE_ALTITUDE", """Change target altitude at a given rate. This slews the vehicle at a controllable rate between it's previous altitude and the new one.""")
-enums["MAV_CMD"][43001].param[1] = """Reserved (default:0)"""
-enums["MAV_CMD"][43001].param[2] = """Reserved (default:0)"""
-enums["MAV_CMD"][43001].param[3] = """Rate of change, toward new altitude. 0 for maximum rate change. Positive numbers only, as negative numbers will not converge on the new target alt."""
-enums["MAV_CMD"][43001].label[3] = """alt rate-of-change"""
-enums["MAV_CMD"][43001].param[4] = """Reserved (default:0)"""
-enums["MAV_CMD"][43001].param[5] = """Reserved (default:0)"""
-enums["MAV_CMD"][43001].param[6] = """Reserved (default:0)"""
-enums["MAV_CMD"][43001].param[7] = """Target Altitude"""
-enums["MAV_CMD"][43001].label[7] = """target alt"""
-MAV_CMD_GUIDED_CHANGE_HEADING = 43002
-enums["MAV_CMD"][43002] = EnumEntry("MAV_CMD_GUIDED_CHANGE_HEADING", """Change to target direction at a given rate, overriding previous heading/s. This slews the vehicle at a controllable rate between its previous heading and the new one.""")
-enums["MAV_CMD"][43002].param[1] = """Course-over-ground or raw vehicle heading."""
-enums["MAV_CMD"][43002].label[1] = """Heading Type"""
-enums["MAV_CMD"][43002].param[2] = """Target heading."""
-enums["MAV_CMD"][43002].label[2] = """Heading Target"""
-enums["MAV_CMD"][43002].param[3] = """Maximum centripetal acceleration, i.e. rate of change toward new heading."""
-enums["MAV_CMD"][43002].label[3] = """Heading Rate of Change"""
-enums["MAV_CMD"][43002].param[4] = """Reserved (default:0)"""
-enums["MAV_CMD"][43002].param[5] = """Reserved (default:0)"""
-enums["MAV_CMD"][43002].param[6] = """Reserved (default:0)"""
-enums["MAV_CMD"][43002].param[7] = """Reserved (default:0)"""
 MAV_CMD_EXTERNAL_POSITION_ESTIMATE = 43003
 enums["MAV_CMD"][43003] = EnumEntry("MAV_CMD_EXTERNAL_POSITION_ESTIMATE", """Provide an external position estimate for use when dead-reckoning. This is meant to be used for occasional position resets that may be provided by a external system such as a remote pilot using landmarks over a video link.""")
 enums["MAV_CMD"][43003].has_location = True
@@ -3491,8 +3520,14 @@ MAV_PARAM_ERROR_COMPONENT_NOT_FOUND = 4
 enums["MAV_PARAM_ERROR"][4] = EnumEntry("MAV_PARAM_ERROR_COMPONENT_NOT_FOUND", """Unknown component specified""")
 MAV_PARAM_ERROR_READ_ONLY = 5
 enums["MAV_PARAM_ERROR"][5] = EnumEntry("MAV_PARAM_ERROR_READ_ONLY", """Parameter is read-only""")
-MAV_PARAM_ERROR_ENUM_END = 6
-enums["MAV_PARAM_ERROR"][6] = EnumEntry("MAV_PARAM_ERROR_ENUM_END", """""")
+MAV_PARAM_ERROR_TYPE_UNSUPPORTED = 6
+enums["MAV_PARAM_ERROR"][6] = EnumEntry("MAV_PARAM_ERROR_TYPE_UNSUPPORTED", """Parameter data type (MAV_PARAM_TYPE) is not supported by flight stack (at all)""")
+MAV_PARAM_ERROR_TYPE_MISMATCH = 7
+enums["MAV_PARAM_ERROR"][7] = EnumEntry("MAV_PARAM_ERROR_TYPE_MISMATCH", """Parameter type does not match expected type""")
+MAV_PARAM_ERROR_READ_FAIL = 8
+enums["MAV_PARAM_ERROR"][8] = EnumEntry("MAV_PARAM_ERROR_READ_FAIL", """Parameter exists but reading failed""")
+MAV_PARAM_ERROR_ENUM_END = 9
+enums["MAV_PARAM_ERROR"][9] = EnumEntry("MAV_PARAM_ERROR_ENUM_END", """""")
 
 # MAV_PARAM_EXT_TYPE
 enums["MAV_PARAM_EXT_TYPE"] = Enum()
@@ -3536,13 +3571,19 @@ enums["MAV_RESULT"][3] = EnumEntry("MAV_RESULT_UNSUPPORTED", """Command is not s
 MAV_RESULT_FAILED = 4
 enums["MAV_RESULT"][4] = EnumEntry("MAV_RESULT_FAILED", """Command is valid, but execution has failed. This is used to indicate any non-temporary or unexpected problem, i.e. any problem that must be fixed before the command can succeed/be retried. For example, attempting to write a file when out of memory, attempting to arm when sensors are not calibrated, etc.""")
 MAV_RESULT_IN_PROGRESS = 5
-enums["MAV_RESULT"][5] = EnumEntry("MAV_RESULT_IN_PROGRESS", """Command is valid and is being executed. This will be followed by further progress updates, i.e. the component may send further COMMAND_ACK messages with result MAV_RESULT_IN_PROGRESS (at a rate decided by the implementation), and must terminate by sending a COMMAND_ACK message with final result of the operation. The COMMAND_ACK.progress field can be used to indicate the progress of the operation. There is no need for the sender to retry the command, but if done during execution, the component will return MAV_RESULT_IN_PROGRESS with an updated progress.""")
+enums["MAV_RESULT"][5] = EnumEntry("MAV_RESULT_IN_PROGRESS", """Command is valid and is being executed. This will be followed by further progress updates, i.e. the component may send further COMMAND_ACK messages with result MAV_RESULT_IN_PROGRESS (at a rate decided by the implementation), and must terminate by sending a COMMAND_ACK message with final result of the operation. The COMMAND_ACK.progress field can be used to indicate the progress of the operation.""")
+MAV_RESULT_CANCELLED = 6
+enums["MAV_RESULT"][6] = EnumEntry("MAV_RESULT_CANCELLED", """Command has been cancelled (as a result of receiving a COMMAND_CANCEL message).""")
 MAV_RESULT_COMMAND_LONG_ONLY = 7
 enums["MAV_RESULT"][7] = EnumEntry("MAV_RESULT_COMMAND_LONG_ONLY", """Command is only accepted when sent as a COMMAND_LONG.""")
 MAV_RESULT_COMMAND_INT_ONLY = 8
 enums["MAV_RESULT"][8] = EnumEntry("MAV_RESULT_COMMAND_INT_ONLY", """Command is only accepted when sent as a COMMAND_INT.""")
-MAV_RESULT_ENUM_END = 9
-enums["MAV_RESULT"][9] = EnumEntry("MAV_RESULT_ENUM_END", """""")
+MAV_RESULT_COMMAND_UNSUPPORTED_MAV_FRAME = 9
+enums["MAV_RESULT"][9] = EnumEntry("MAV_RESULT_COMMAND_UNSUPPORTED_MAV_FRAME", """Command is invalid because a frame is required and the specified frame is not supported.""")
+MAV_RESULT_NOT_IN_CONTROL = 10
+enums["MAV_RESULT"][10] = EnumEntry("MAV_RESULT_NOT_IN_CONTROL", """Command has been rejected because source system is not in control of the target system/component.""")
+MAV_RESULT_ENUM_END = 11
+enums["MAV_RESULT"][11] = EnumEntry("MAV_RESULT_ENUM_END", """""")
 
 # MAV_MISSION_RESULT
 enums["MAV_MISSION_RESULT"] = Enum()
@@ -3908,6 +3949,18 @@ enums["MAV_BATTERY_FAULT"][256] = EnumEntry("BATTERY_FAULT_INCOMPATIBLE_CELLS_CO
 MAV_BATTERY_FAULT_ENUM_END = 257
 enums["MAV_BATTERY_FAULT"][257] = EnumEntry("MAV_BATTERY_FAULT_ENUM_END", """""")
 
+# MAV_FUEL_TYPE
+enums["MAV_FUEL_TYPE"] = Enum()
+enums["MAV_FUEL_TYPE"].bitmask = False
+MAV_FUEL_TYPE_UNKNOWN = 0
+enums["MAV_FUEL_TYPE"][0] = EnumEntry("MAV_FUEL_TYPE_UNKNOWN", """Not specified. Fuel levels are normalized (i.e. maximum is 1, and other levels are relative to 1).""")
+MAV_FUEL_TYPE_LIQUID = 1
+enums["MAV_FUEL_TYPE"][1] = EnumEntry("MAV_FUEL_TYPE_LIQUID", """A generic liquid fuel. Fuel levels are in millilitres (ml). Fuel rates are in millilitres/second.""")
+MAV_FUEL_TYPE_GAS = 2
+enums["MAV_FUEL_TYPE"][2] = EnumEntry("MAV_FUEL_TYPE_GAS", """A gas tank. Fuel levels are in kilo-Pascal (kPa), and flow rates are in milliliters per second (ml/s).""")
+MAV_FUEL_TYPE_ENUM_END = 3
+enums["MAV_FUEL_TYPE"][3] = EnumEntry("MAV_FUEL_TYPE_ENUM_END", """""")
+
 # MAV_GENERATOR_STATUS_FLAG
 enums["MAV_GENERATOR_STATUS_FLAG"] = Enum()
 enums["MAV_GENERATOR_STATUS_FLAG"].bitmask = True
@@ -4097,18 +4150,6 @@ SPEED_TYPE_DESCENT_SPEED = 3
 enums["SPEED_TYPE"][3] = EnumEntry("SPEED_TYPE_DESCENT_SPEED", """Descent speed""")
 SPEED_TYPE_ENUM_END = 4
 enums["SPEED_TYPE"][4] = EnumEntry("SPEED_TYPE_ENUM_END", """""")
-
-# HEADING_TYPE
-enums["HEADING_TYPE"] = Enum()
-enums["HEADING_TYPE"].bitmask = False
-HEADING_TYPE_COURSE_OVER_GROUND = 0
-enums["HEADING_TYPE"][0] = EnumEntry("HEADING_TYPE_COURSE_OVER_GROUND", """Course over ground.""")
-HEADING_TYPE_HEADING = 1
-enums["HEADING_TYPE"][1] = EnumEntry("HEADING_TYPE_HEADING", """Raw vehicle heading.""")
-HEADING_TYPE_DEFAULT = 2
-enums["HEADING_TYPE"][2] = EnumEntry("HEADING_TYPE_DEFAULT", """Default heading.""")
-HEADING_TYPE_ENUM_END = 3
-enums["HEADING_TYPE"][3] = EnumEntry("HEADING_TYPE_ENUM_END", """""")
 
 # ESTIMATOR_STATUS_FLAGS
 enums["ESTIMATOR_STATUS_FLAGS"] = Enum()
@@ -4351,10 +4392,8 @@ VIDEO_STREAM_TYPE_TCP_MPEG = 2
 enums["VIDEO_STREAM_TYPE"][2] = EnumEntry("VIDEO_STREAM_TYPE_TCP_MPEG", """Stream is MPEG on TCP""")
 VIDEO_STREAM_TYPE_MPEG_TS = 3
 enums["VIDEO_STREAM_TYPE"][3] = EnumEntry("VIDEO_STREAM_TYPE_MPEG_TS", """Stream is MPEG TS (URI gives the port number)""")
-VIDEO_STREAM_TYPE_WHEP = 4
-enums["VIDEO_STREAM_TYPE"][4] = EnumEntry("VIDEO_STREAM_TYPE_WHEP", """Stream is WHEP (WebRTC-HTTP Egress Protocol)""")
-VIDEO_STREAM_TYPE_ENUM_END = 5
-enums["VIDEO_STREAM_TYPE"][5] = EnumEntry("VIDEO_STREAM_TYPE_ENUM_END", """""")
+VIDEO_STREAM_TYPE_ENUM_END = 4
+enums["VIDEO_STREAM_TYPE"][4] = EnumEntry("VIDEO_STREAM_TYPE_ENUM_END", """""")
 
 # VIDEO_STREAM_ENCODING
 enums["VIDEO_STREAM_ENCODING"] = Enum()
@@ -4571,6 +4610,8 @@ ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE = 2
 enums["ATTITUDE_TARGET_TYPEMASK"][2] = EnumEntry("ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE", """Ignore body pitch rate""")
 ATTITUDE_TARGET_TYPEMASK_BODY_YAW_RATE_IGNORE = 4
 enums["ATTITUDE_TARGET_TYPEMASK"][4] = EnumEntry("ATTITUDE_TARGET_TYPEMASK_BODY_YAW_RATE_IGNORE", """Ignore body yaw rate""")
+ATTITUDE_TARGET_TYPEMASK_THRUST_BODY_SET = 32
+enums["ATTITUDE_TARGET_TYPEMASK"][32] = EnumEntry("ATTITUDE_TARGET_TYPEMASK_THRUST_BODY_SET", """Use 3D body thrust setpoint instead of throttle""")
 ATTITUDE_TARGET_TYPEMASK_THROTTLE_IGNORE = 64
 enums["ATTITUDE_TARGET_TYPEMASK"][64] = EnumEntry("ATTITUDE_TARGET_TYPEMASK_THROTTLE_IGNORE", """Ignore throttle""")
 ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE = 128
@@ -4615,6 +4656,68 @@ UTM_DATA_AVAIL_FLAGS_NEXT_WAYPOINT_AVAILABLE = 128
 enums["UTM_DATA_AVAIL_FLAGS"][128] = EnumEntry("UTM_DATA_AVAIL_FLAGS_NEXT_WAYPOINT_AVAILABLE", """The fields next_lat, next_lon and next_alt contain valid data.""")
 UTM_DATA_AVAIL_FLAGS_ENUM_END = 129
 enums["UTM_DATA_AVAIL_FLAGS"][129] = EnumEntry("UTM_DATA_AVAIL_FLAGS_ENUM_END", """""")
+
+# CELLULAR_STATUS_FLAG
+enums["CELLULAR_STATUS_FLAG"] = Enum()
+enums["CELLULAR_STATUS_FLAG"].bitmask = False
+CELLULAR_STATUS_FLAG_UNKNOWN = 0
+enums["CELLULAR_STATUS_FLAG"][0] = EnumEntry("CELLULAR_STATUS_FLAG_UNKNOWN", """State unknown or not reportable.""")
+CELLULAR_STATUS_FLAG_FAILED = 1
+enums["CELLULAR_STATUS_FLAG"][1] = EnumEntry("CELLULAR_STATUS_FLAG_FAILED", """Modem is unusable""")
+CELLULAR_STATUS_FLAG_INITIALIZING = 2
+enums["CELLULAR_STATUS_FLAG"][2] = EnumEntry("CELLULAR_STATUS_FLAG_INITIALIZING", """Modem is being initialized""")
+CELLULAR_STATUS_FLAG_LOCKED = 3
+enums["CELLULAR_STATUS_FLAG"][3] = EnumEntry("CELLULAR_STATUS_FLAG_LOCKED", """Modem is locked""")
+CELLULAR_STATUS_FLAG_DISABLED = 4
+enums["CELLULAR_STATUS_FLAG"][4] = EnumEntry("CELLULAR_STATUS_FLAG_DISABLED", """Modem is not enabled and is powered down""")
+CELLULAR_STATUS_FLAG_DISABLING = 5
+enums["CELLULAR_STATUS_FLAG"][5] = EnumEntry("CELLULAR_STATUS_FLAG_DISABLING", """Modem is currently transitioning to the CELLULAR_STATUS_FLAG_DISABLED state""")
+CELLULAR_STATUS_FLAG_ENABLING = 6
+enums["CELLULAR_STATUS_FLAG"][6] = EnumEntry("CELLULAR_STATUS_FLAG_ENABLING", """Modem is currently transitioning to the CELLULAR_STATUS_FLAG_ENABLED state""")
+CELLULAR_STATUS_FLAG_ENABLED = 7
+enums["CELLULAR_STATUS_FLAG"][7] = EnumEntry("CELLULAR_STATUS_FLAG_ENABLED", """Modem is enabled and powered on but not registered with a network provider and not available for data connections""")
+CELLULAR_STATUS_FLAG_SEARCHING = 8
+enums["CELLULAR_STATUS_FLAG"][8] = EnumEntry("CELLULAR_STATUS_FLAG_SEARCHING", """Modem is searching for a network provider to register""")
+CELLULAR_STATUS_FLAG_REGISTERED = 9
+enums["CELLULAR_STATUS_FLAG"][9] = EnumEntry("CELLULAR_STATUS_FLAG_REGISTERED", """Modem is registered with a network provider, and data connections and messaging may be available for use""")
+CELLULAR_STATUS_FLAG_DISCONNECTING = 10
+enums["CELLULAR_STATUS_FLAG"][10] = EnumEntry("CELLULAR_STATUS_FLAG_DISCONNECTING", """Modem is disconnecting and deactivating the last active packet data bearer. This state will not be entered if more than one packet data bearer is active and one of the active bearers is deactivated""")
+CELLULAR_STATUS_FLAG_CONNECTING = 11
+enums["CELLULAR_STATUS_FLAG"][11] = EnumEntry("CELLULAR_STATUS_FLAG_CONNECTING", """Modem is activating and connecting the first packet data bearer. Subsequent bearer activations when another bearer is already active do not cause this state to be entered""")
+CELLULAR_STATUS_FLAG_CONNECTED = 12
+enums["CELLULAR_STATUS_FLAG"][12] = EnumEntry("CELLULAR_STATUS_FLAG_CONNECTED", """One or more packet data bearers is active and connected""")
+CELLULAR_STATUS_FLAG_ENUM_END = 13
+enums["CELLULAR_STATUS_FLAG"][13] = EnumEntry("CELLULAR_STATUS_FLAG_ENUM_END", """""")
+
+# CELLULAR_NETWORK_FAILED_REASON
+enums["CELLULAR_NETWORK_FAILED_REASON"] = Enum()
+enums["CELLULAR_NETWORK_FAILED_REASON"].bitmask = False
+CELLULAR_NETWORK_FAILED_REASON_NONE = 0
+enums["CELLULAR_NETWORK_FAILED_REASON"][0] = EnumEntry("CELLULAR_NETWORK_FAILED_REASON_NONE", """No error""")
+CELLULAR_NETWORK_FAILED_REASON_UNKNOWN = 1
+enums["CELLULAR_NETWORK_FAILED_REASON"][1] = EnumEntry("CELLULAR_NETWORK_FAILED_REASON_UNKNOWN", """Error state is unknown""")
+CELLULAR_NETWORK_FAILED_REASON_SIM_MISSING = 2
+enums["CELLULAR_NETWORK_FAILED_REASON"][2] = EnumEntry("CELLULAR_NETWORK_FAILED_REASON_SIM_MISSING", """SIM is required for the modem but missing""")
+CELLULAR_NETWORK_FAILED_REASON_SIM_ERROR = 3
+enums["CELLULAR_NETWORK_FAILED_REASON"][3] = EnumEntry("CELLULAR_NETWORK_FAILED_REASON_SIM_ERROR", """SIM is available, but not usable for connection""")
+CELLULAR_NETWORK_FAILED_REASON_ENUM_END = 4
+enums["CELLULAR_NETWORK_FAILED_REASON"][4] = EnumEntry("CELLULAR_NETWORK_FAILED_REASON_ENUM_END", """""")
+
+# CELLULAR_NETWORK_RADIO_TYPE
+enums["CELLULAR_NETWORK_RADIO_TYPE"] = Enum()
+enums["CELLULAR_NETWORK_RADIO_TYPE"].bitmask = False
+CELLULAR_NETWORK_RADIO_TYPE_NONE = 0
+enums["CELLULAR_NETWORK_RADIO_TYPE"][0] = EnumEntry("CELLULAR_NETWORK_RADIO_TYPE_NONE", """""")
+CELLULAR_NETWORK_RADIO_TYPE_GSM = 1
+enums["CELLULAR_NETWORK_RADIO_TYPE"][1] = EnumEntry("CELLULAR_NETWORK_RADIO_TYPE_GSM", """""")
+CELLULAR_NETWORK_RADIO_TYPE_CDMA = 2
+enums["CELLULAR_NETWORK_RADIO_TYPE"][2] = EnumEntry("CELLULAR_NETWORK_RADIO_TYPE_CDMA", """""")
+CELLULAR_NETWORK_RADIO_TYPE_WCDMA = 3
+enums["CELLULAR_NETWORK_RADIO_TYPE"][3] = EnumEntry("CELLULAR_NETWORK_RADIO_TYPE_WCDMA", """""")
+CELLULAR_NETWORK_RADIO_TYPE_LTE = 4
+enums["CELLULAR_NETWORK_RADIO_TYPE"][4] = EnumEntry("CELLULAR_NETWORK_RADIO_TYPE_LTE", """""")
+CELLULAR_NETWORK_RADIO_TYPE_ENUM_END = 5
+enums["CELLULAR_NETWORK_RADIO_TYPE"][5] = EnumEntry("CELLULAR_NETWORK_RADIO_TYPE_ENUM_END", """""")
 
 # PRECISION_LAND_MODE
 enums["PRECISION_LAND_MODE"] = Enum()
@@ -4966,6 +5069,16 @@ enums["MAV_ODID_ARM_STATUS"][1] = EnumEntry("MAV_ODID_ARM_STATUS_PRE_ARM_FAIL_GE
 MAV_ODID_ARM_STATUS_ENUM_END = 2
 enums["MAV_ODID_ARM_STATUS"][2] = EnumEntry("MAV_ODID_ARM_STATUS_ENUM_END", """""")
 
+# TUNE_FORMAT
+enums["TUNE_FORMAT"] = Enum()
+enums["TUNE_FORMAT"].bitmask = False
+TUNE_FORMAT_QBASIC1_1 = 1
+enums["TUNE_FORMAT"][1] = EnumEntry("TUNE_FORMAT_QBASIC1_1", """Format is QBasic 1.1 Play: https://www.qbasic.net/en/reference/qb11/Statement/PLAY-006.htm.""")
+TUNE_FORMAT_MML_MODERN = 2
+enums["TUNE_FORMAT"][2] = EnumEntry("TUNE_FORMAT_MML_MODERN", """Format is Modern Music Markup Language (MML): https://en.wikipedia.org/wiki/Music_Macro_Language#Modern_MML.""")
+TUNE_FORMAT_ENUM_END = 3
+enums["TUNE_FORMAT"][3] = EnumEntry("TUNE_FORMAT_ENUM_END", """""")
+
 # AIS_TYPE
 enums["AIS_TYPE"] = Enum()
 enums["AIS_TYPE"].bitmask = False
@@ -5305,10 +5418,15 @@ enums["NAV_VTOL_LAND_OPTIONS"] = Enum()
 enums["NAV_VTOL_LAND_OPTIONS"].bitmask = False
 NAV_VTOL_LAND_OPTIONS_DEFAULT = 0
 enums["NAV_VTOL_LAND_OPTIONS"][0] = EnumEntry("NAV_VTOL_LAND_OPTIONS_DEFAULT", """Default autopilot landing behaviour.""")
-NAV_VTOL_LAND_OPTIONS_FW_SPIRAL_APPROACH = 1
-enums["NAV_VTOL_LAND_OPTIONS"][1] = EnumEntry("NAV_VTOL_LAND_OPTIONS_FW_SPIRAL_APPROACH", """Use a fixed wing spiral desent approach before landing.""")
-NAV_VTOL_LAND_OPTIONS_FW_APPROACH = 2
-enums["NAV_VTOL_LAND_OPTIONS"][2] = EnumEntry("NAV_VTOL_LAND_OPTIONS_FW_APPROACH", """Use a fixed wing approach before detransitioning and landing vertically.""")
+NAV_VTOL_LAND_OPTIONS_FW_DESCENT = 1
+enums["NAV_VTOL_LAND_OPTIONS"][1] = EnumEntry(
+    "NAV_VTOL_LAND_OPTIONS_FW_DESCENT",
+    """Descend in fixed wing mode, transitioning to multicopter mode for vertical landing when close to the ground.
+          The fixed wing descent pattern is at the discretion of the vehicle (e.g. transition altitude, loiter direction, radius, and speed, etc.).
+        """,
+)
+NAV_VTOL_LAND_OPTIONS_HOVER_DESCENT = 2
+enums["NAV_VTOL_LAND_OPTIONS"][2] = EnumEntry("NAV_VTOL_LAND_OPTIONS_HOVER_DESCENT", """Land in multicopter mode on reaching the landing coordinates (the whole landing is by "hover descent").""")
 NAV_VTOL_LAND_OPTIONS_ENUM_END = 3
 enums["NAV_VTOL_LAND_OPTIONS"][3] = EnumEntry("NAV_VTOL_LAND_OPTIONS_ENUM_END", """""")
 
@@ -5318,13 +5436,33 @@ enums["MAV_WINCH_STATUS_FLAG"].bitmask = True
 MAV_WINCH_STATUS_HEALTHY = 1
 enums["MAV_WINCH_STATUS_FLAG"][1] = EnumEntry("MAV_WINCH_STATUS_HEALTHY", """Winch is healthy""")
 MAV_WINCH_STATUS_FULLY_RETRACTED = 2
-enums["MAV_WINCH_STATUS_FLAG"][2] = EnumEntry("MAV_WINCH_STATUS_FULLY_RETRACTED", """Winch thread is fully retracted""")
+enums["MAV_WINCH_STATUS_FLAG"][2] = EnumEntry("MAV_WINCH_STATUS_FULLY_RETRACTED", """Winch line is fully retracted""")
 MAV_WINCH_STATUS_MOVING = 4
 enums["MAV_WINCH_STATUS_FLAG"][4] = EnumEntry("MAV_WINCH_STATUS_MOVING", """Winch motor is moving""")
 MAV_WINCH_STATUS_CLUTCH_ENGAGED = 8
-enums["MAV_WINCH_STATUS_FLAG"][8] = EnumEntry("MAV_WINCH_STATUS_CLUTCH_ENGAGED", """Winch clutch is engaged allowing motor to move freely""")
-MAV_WINCH_STATUS_FLAG_ENUM_END = 9
-enums["MAV_WINCH_STATUS_FLAG"][9] = EnumEntry("MAV_WINCH_STATUS_FLAG_ENUM_END", """""")
+enums["MAV_WINCH_STATUS_FLAG"][8] = EnumEntry("MAV_WINCH_STATUS_CLUTCH_ENGAGED", """Winch clutch is engaged allowing motor to move freely.""")
+MAV_WINCH_STATUS_LOCKED = 16
+enums["MAV_WINCH_STATUS_FLAG"][16] = EnumEntry("MAV_WINCH_STATUS_LOCKED", """Winch is locked by locking mechanism.""")
+MAV_WINCH_STATUS_DROPPING = 32
+enums["MAV_WINCH_STATUS_FLAG"][32] = EnumEntry("MAV_WINCH_STATUS_DROPPING", """Winch is gravity dropping payload.""")
+MAV_WINCH_STATUS_ARRESTING = 64
+enums["MAV_WINCH_STATUS_FLAG"][64] = EnumEntry("MAV_WINCH_STATUS_ARRESTING", """Winch is arresting payload descent.""")
+MAV_WINCH_STATUS_GROUND_SENSE = 128
+enums["MAV_WINCH_STATUS_FLAG"][128] = EnumEntry("MAV_WINCH_STATUS_GROUND_SENSE", """Winch is using torque measurements to sense the ground.""")
+MAV_WINCH_STATUS_RETRACTING = 256
+enums["MAV_WINCH_STATUS_FLAG"][256] = EnumEntry("MAV_WINCH_STATUS_RETRACTING", """Winch is returning to the fully retracted position.""")
+MAV_WINCH_STATUS_REDELIVER = 512
+enums["MAV_WINCH_STATUS_FLAG"][512] = EnumEntry("MAV_WINCH_STATUS_REDELIVER", """Winch is redelivering the payload. This is a failover state if the line tension goes above a threshold during RETRACTING.""")
+MAV_WINCH_STATUS_ABANDON_LINE = 1024
+enums["MAV_WINCH_STATUS_FLAG"][1024] = EnumEntry("MAV_WINCH_STATUS_ABANDON_LINE", """Winch is abandoning the line and possibly payload. Winch unspools the entire calculated line length. This is a failover state from REDELIVER if the number of attempts exceeds a threshold.""")
+MAV_WINCH_STATUS_LOCKING = 2048
+enums["MAV_WINCH_STATUS_FLAG"][2048] = EnumEntry("MAV_WINCH_STATUS_LOCKING", """Winch is engaging the locking mechanism.""")
+MAV_WINCH_STATUS_LOAD_LINE = 4096
+enums["MAV_WINCH_STATUS_FLAG"][4096] = EnumEntry("MAV_WINCH_STATUS_LOAD_LINE", """Winch is spooling on line.""")
+MAV_WINCH_STATUS_LOAD_PAYLOAD = 8192
+enums["MAV_WINCH_STATUS_FLAG"][8192] = EnumEntry("MAV_WINCH_STATUS_LOAD_PAYLOAD", """Winch is loading a payload.""")
+MAV_WINCH_STATUS_FLAG_ENUM_END = 8193
+enums["MAV_WINCH_STATUS_FLAG"][8193] = EnumEntry("MAV_WINCH_STATUS_FLAG_ENUM_END", """""")
 
 # MAG_CAL_STATUS
 enums["MAG_CAL_STATUS"] = Enum()
@@ -5341,18 +5479,28 @@ MAG_CAL_SUCCESS = 4
 enums["MAG_CAL_STATUS"][4] = EnumEntry("MAG_CAL_SUCCESS", """""")
 MAG_CAL_FAILED = 5
 enums["MAG_CAL_STATUS"][5] = EnumEntry("MAG_CAL_FAILED", """""")
-MAG_CAL_FAILED_ORIENTATION = 6
-enums["MAG_CAL_STATUS"][6] = EnumEntry("MAG_CAL_FAILED_ORIENTATION", """Compass calibration failed: the vehicle orientation is outside the required tolerance.""")
-MAG_CAL_FAILED_RADIUS = 7
-enums["MAG_CAL_STATUS"][7] = EnumEntry("MAG_CAL_FAILED_RADIUS", """Compass calibration failed: the radius of the fitted sphere is unrealistically small or large.""")
-MAG_CAL_FAILED_OFFSETS = 8
-enums["MAG_CAL_STATUS"][8] = EnumEntry("MAG_CAL_FAILED_OFFSETS", """Compass calibration failed: offset magnitude too large.""")
-MAG_CAL_FAILED_DIAG_SCALING = 9
-enums["MAG_CAL_STATUS"][9] = EnumEntry("MAG_CAL_FAILED_DIAG_SCALING", """Compass calibration failed: diagonal or off-diagonal scaling values out of valid range.""")
-MAG_CAL_FAILED_RESIDUALS_HIGH = 10
-enums["MAG_CAL_STATUS"][10] = EnumEntry("MAG_CAL_FAILED_RESIDUALS_HIGH", """Compass calibration failed: fitness (RMS residual) exceeds tolerance.""")
-MAG_CAL_STATUS_ENUM_END = 11
-enums["MAG_CAL_STATUS"][11] = EnumEntry("MAG_CAL_STATUS_ENUM_END", """""")
+MAG_CAL_BAD_ORIENTATION = 6
+enums["MAG_CAL_STATUS"][6] = EnumEntry("MAG_CAL_BAD_ORIENTATION", """""")
+MAG_CAL_BAD_RADIUS = 7
+enums["MAG_CAL_STATUS"][7] = EnumEntry("MAG_CAL_BAD_RADIUS", """""")
+MAG_CAL_STATUS_ENUM_END = 8
+enums["MAG_CAL_STATUS"][8] = EnumEntry("MAG_CAL_STATUS_ENUM_END", """""")
+
+# MAV_EVENT_ERROR_REASON
+enums["MAV_EVENT_ERROR_REASON"] = Enum()
+enums["MAV_EVENT_ERROR_REASON"].bitmask = False
+MAV_EVENT_ERROR_REASON_UNAVAILABLE = 0
+enums["MAV_EVENT_ERROR_REASON"][0] = EnumEntry("MAV_EVENT_ERROR_REASON_UNAVAILABLE", """The requested event is not available (anymore).""")
+MAV_EVENT_ERROR_REASON_ENUM_END = 1
+enums["MAV_EVENT_ERROR_REASON"][1] = EnumEntry("MAV_EVENT_ERROR_REASON_ENUM_END", """""")
+
+# MAV_EVENT_CURRENT_SEQUENCE_FLAGS
+enums["MAV_EVENT_CURRENT_SEQUENCE_FLAGS"] = Enum()
+enums["MAV_EVENT_CURRENT_SEQUENCE_FLAGS"].bitmask = True
+MAV_EVENT_CURRENT_SEQUENCE_FLAGS_RESET = 1
+enums["MAV_EVENT_CURRENT_SEQUENCE_FLAGS"][1] = EnumEntry("MAV_EVENT_CURRENT_SEQUENCE_FLAGS_RESET", """A sequence reset has happened (e.g. vehicle reboot).""")
+MAV_EVENT_CURRENT_SEQUENCE_FLAGS_ENUM_END = 2
+enums["MAV_EVENT_CURRENT_SEQUENCE_FLAGS"][2] = EnumEntry("MAV_EVENT_CURRENT_SEQUENCE_FLAGS_ENUM_END", """""")
 
 # HIL_SENSOR_UPDATED_FLAGS
 enums["HIL_SENSOR_UPDATED_FLAGS"] = Enum()
@@ -5655,6 +5803,34 @@ enums["MAV_STANDARD_MODE"][8] = EnumEntry(
 MAV_STANDARD_MODE_ENUM_END = 9
 enums["MAV_STANDARD_MODE"][9] = EnumEntry("MAV_STANDARD_MODE_ENUM_END", """""")
 
+# MAV_MODE_PROPERTY
+enums["MAV_MODE_PROPERTY"] = Enum()
+enums["MAV_MODE_PROPERTY"].bitmask = True
+MAV_MODE_PROPERTY_ADVANCED = 1
+enums["MAV_MODE_PROPERTY"][1] = EnumEntry(
+    "MAV_MODE_PROPERTY_ADVANCED",
+    """If set, this mode is an advanced mode.
+          For example a rate-controlled manual mode might be advanced, whereas a position-controlled manual mode is not.
+          A GCS can optionally use this flag to configure the UI for its intended users.
+        """,
+)
+MAV_MODE_PROPERTY_NOT_USER_SELECTABLE = 2
+enums["MAV_MODE_PROPERTY"][2] = EnumEntry(
+    "MAV_MODE_PROPERTY_NOT_USER_SELECTABLE",
+    """If set, this mode should not be added to the list of selectable modes.
+          The mode might still be selected by the FC directly (for example as part of a failsafe).
+        """,
+)
+MAV_MODE_PROPERTY_AUTO_MODE = 4
+enums["MAV_MODE_PROPERTY"][4] = EnumEntry(
+    "MAV_MODE_PROPERTY_AUTO_MODE",
+    """If set, this mode is automatically controlled (it may use but does not require a manual controller).
+          If unset the mode is a assumed to require user input (be a manual mode).
+        """,
+)
+MAV_MODE_PROPERTY_ENUM_END = 5
+enums["MAV_MODE_PROPERTY"][5] = EnumEntry("MAV_MODE_PROPERTY_ENUM_END", """""")
+
 # HIL_ACTUATOR_CONTROLS_FLAGS
 enums["HIL_ACTUATOR_CONTROLS_FLAGS"] = Enum()
 enums["HIL_ACTUATOR_CONTROLS_FLAGS"].bitmask = True
@@ -5904,18 +6080,18 @@ MAV_TYPE_KITE = 17
 enums["MAV_TYPE"][17] = EnumEntry("MAV_TYPE_KITE", """Kite""")
 MAV_TYPE_ONBOARD_CONTROLLER = 18
 enums["MAV_TYPE"][18] = EnumEntry("MAV_TYPE_ONBOARD_CONTROLLER", """Onboard companion controller""")
-MAV_TYPE_VTOL_DUOROTOR = 19
-enums["MAV_TYPE"][19] = EnumEntry("MAV_TYPE_VTOL_DUOROTOR", """Two-rotor VTOL using control surfaces in vertical operation in addition. Tailsitter.""")
-MAV_TYPE_VTOL_QUADROTOR = 20
-enums["MAV_TYPE"][20] = EnumEntry("MAV_TYPE_VTOL_QUADROTOR", """Quad-rotor VTOL using a V-shaped quad config in vertical operation. Tailsitter.""")
+MAV_TYPE_VTOL_TAILSITTER_DUOROTOR = 19
+enums["MAV_TYPE"][19] = EnumEntry("MAV_TYPE_VTOL_TAILSITTER_DUOROTOR", """Two-rotor Tailsitter VTOL that additionally uses control surfaces in vertical operation. Note, value previously named MAV_TYPE_VTOL_DUOROTOR.""")
+MAV_TYPE_VTOL_TAILSITTER_QUADROTOR = 20
+enums["MAV_TYPE"][20] = EnumEntry("MAV_TYPE_VTOL_TAILSITTER_QUADROTOR", """Quad-rotor Tailsitter VTOL using a V-shaped quad config in vertical operation. Note: value previously named MAV_TYPE_VTOL_QUADROTOR.""")
 MAV_TYPE_VTOL_TILTROTOR = 21
-enums["MAV_TYPE"][21] = EnumEntry("MAV_TYPE_VTOL_TILTROTOR", """Tiltrotor VTOL""")
-MAV_TYPE_VTOL_RESERVED2 = 22
-enums["MAV_TYPE"][22] = EnumEntry("MAV_TYPE_VTOL_RESERVED2", """VTOL reserved 2""")
-MAV_TYPE_VTOL_RESERVED3 = 23
-enums["MAV_TYPE"][23] = EnumEntry("MAV_TYPE_VTOL_RESERVED3", """VTOL reserved 3""")
-MAV_TYPE_VTOL_RESERVED4 = 24
-enums["MAV_TYPE"][24] = EnumEntry("MAV_TYPE_VTOL_RESERVED4", """VTOL reserved 4""")
+enums["MAV_TYPE"][21] = EnumEntry("MAV_TYPE_VTOL_TILTROTOR", """Tiltrotor VTOL. Fuselage and wings stay (nominally) horizontal in all flight phases. It able to tilt (some) rotors to provide thrust in cruise flight.""")
+MAV_TYPE_VTOL_FIXEDROTOR = 22
+enums["MAV_TYPE"][22] = EnumEntry("MAV_TYPE_VTOL_FIXEDROTOR", """VTOL with separate fixed rotors for hover and cruise flight. Fuselage and wings stay (nominally) horizontal in all flight phases.""")
+MAV_TYPE_VTOL_TAILSITTER = 23
+enums["MAV_TYPE"][23] = EnumEntry("MAV_TYPE_VTOL_TAILSITTER", """Tailsitter VTOL. Fuselage and wings orientation changes depending on flight phase: vertical for hover, horizontal for cruise. Use more specific VTOL MAV_TYPE_VTOL_TAILSITTER_DUOROTOR or MAV_TYPE_VTOL_TAILSITTER_QUADROTOR if appropriate.""")
+MAV_TYPE_VTOL_TILTWING = 24
+enums["MAV_TYPE"][24] = EnumEntry("MAV_TYPE_VTOL_TILTWING", """Tiltwing VTOL. Fuselage stays horizontal in all flight phases. The whole wing, along with any attached engine, can tilt between vertical and horizontal mode.""")
 MAV_TYPE_VTOL_RESERVED5 = 25
 enums["MAV_TYPE"][25] = EnumEntry("MAV_TYPE_VTOL_RESERVED5", """VTOL reserved 5""")
 MAV_TYPE_GIMBAL = 26
@@ -5964,14 +6140,16 @@ MAV_TYPE_VTOL_GYRODYNE = 47
 enums["MAV_TYPE"][47] = EnumEntry("MAV_TYPE_VTOL_GYRODYNE", """VTOL hybrid of helicopter and autogyro. It has a main rotor for lift and separate propellers for forward flight. The rotor must be powered for hover but can autorotate in cruise flight. See: https://en.wikipedia.org/wiki/Gyrodyne""")
 MAV_TYPE_GRIPPER = 48
 enums["MAV_TYPE"][48] = EnumEntry("MAV_TYPE_GRIPPER", """Gripper""")
-MAV_TYPE_ENUM_END = 49
-enums["MAV_TYPE"][49] = EnumEntry("MAV_TYPE_ENUM_END", """""")
+MAV_TYPE_RADIO = 49
+enums["MAV_TYPE"][49] = EnumEntry("MAV_TYPE_RADIO", """Radio""")
+MAV_TYPE_ENUM_END = 50
+enums["MAV_TYPE"][50] = EnumEntry("MAV_TYPE_ENUM_END", """""")
 
 # MAV_MODE_FLAG
 enums["MAV_MODE_FLAG"] = Enum()
 enums["MAV_MODE_FLAG"].bitmask = True
 MAV_MODE_FLAG_CUSTOM_MODE_ENABLED = 1
-enums["MAV_MODE_FLAG"][1] = EnumEntry("MAV_MODE_FLAG_CUSTOM_MODE_ENABLED", """0b00000001 Reserved for future use.""")
+enums["MAV_MODE_FLAG"][1] = EnumEntry("MAV_MODE_FLAG_CUSTOM_MODE_ENABLED", """0b00000001 system-specific custom mode is enabled. When using this flag to enable a custom mode all other flags should be ignored.""")
 MAV_MODE_FLAG_TEST_ENABLED = 2
 enums["MAV_MODE_FLAG"][2] = EnumEntry("MAV_MODE_FLAG_TEST_ENABLED", """0b00000010 system has a test mode enabled. This flag is intended for temporary system tests and should not be used for stable implementations.""")
 MAV_MODE_FLAG_AUTO_ENABLED = 4
@@ -6204,6 +6382,12 @@ MAV_COMP_ID_CAMERA5 = 104
 enums["MAV_COMPONENT"][104] = EnumEntry("MAV_COMP_ID_CAMERA5", """Camera #5.""")
 MAV_COMP_ID_CAMERA6 = 105
 enums["MAV_COMPONENT"][105] = EnumEntry("MAV_COMP_ID_CAMERA6", """Camera #6.""")
+MAV_COMP_ID_RADIO = 110
+enums["MAV_COMPONENT"][110] = EnumEntry("MAV_COMP_ID_RADIO", """Radio #1.""")
+MAV_COMP_ID_RADIO2 = 111
+enums["MAV_COMPONENT"][111] = EnumEntry("MAV_COMP_ID_RADIO2", """Radio #2.""")
+MAV_COMP_ID_RADIO3 = 112
+enums["MAV_COMPONENT"][112] = EnumEntry("MAV_COMP_ID_RADIO3", """Radio #3.""")
 MAV_COMP_ID_SERVO1 = 140
 enums["MAV_COMPONENT"][140] = EnumEntry("MAV_COMP_ID_SERVO1", """Servo #1.""")
 MAV_COMP_ID_SERVO2 = 141
@@ -6316,14 +6500,13 @@ enums["MAV_COMPONENT"][251] = EnumEntry("MAV_COMPONENT_ENUM_END", """""")
 # message IDs
 MAVLINK_MSG_ID_BAD_DATA = -1
 MAVLINK_MSG_ID_UNKNOWN = -2
-MAVLINK_MSG_ID_ESC_STATUS = 291
-MAVLINK_MSG_ID_PROTOCOL_VERSION = 300
 MAVLINK_MSG_ID_SYS_STATUS = 1
 MAVLINK_MSG_ID_SYSTEM_TIME = 2
 MAVLINK_MSG_ID_PING = 4
 MAVLINK_MSG_ID_CHANGE_OPERATOR_CONTROL = 5
 MAVLINK_MSG_ID_CHANGE_OPERATOR_CONTROL_ACK = 6
 MAVLINK_MSG_ID_AUTH_KEY = 7
+MAVLINK_MSG_ID_LINK_NODE_STATUS = 8
 MAVLINK_MSG_ID_SET_MODE = 11
 MAVLINK_MSG_ID_PARAM_REQUEST_READ = 20
 MAVLINK_MSG_ID_PARAM_REQUEST_LIST = 21
@@ -6372,6 +6555,7 @@ MAVLINK_MSG_ID_VFR_HUD = 74
 MAVLINK_MSG_ID_COMMAND_INT = 75
 MAVLINK_MSG_ID_COMMAND_LONG = 76
 MAVLINK_MSG_ID_COMMAND_ACK = 77
+MAVLINK_MSG_ID_COMMAND_CANCEL = 80
 MAVLINK_MSG_ID_MANUAL_SETPOINT = 81
 MAVLINK_MSG_ID_SET_ATTITUDE_TARGET = 82
 MAVLINK_MSG_ID_ATTITUDE_TARGET = 83
@@ -6483,9 +6667,12 @@ MAVLINK_MSG_ID_GIMBAL_DEVICE_ATTITUDE_STATUS = 285
 MAVLINK_MSG_ID_AUTOPILOT_STATE_FOR_GIMBAL_DEVICE = 286
 MAVLINK_MSG_ID_GIMBAL_MANAGER_SET_PITCHYAW = 287
 MAVLINK_MSG_ID_GIMBAL_MANAGER_SET_MANUAL_CONTROL = 288
+MAVLINK_MSG_ID_ESC_INFO = 290
+MAVLINK_MSG_ID_ESC_STATUS = 291
 MAVLINK_MSG_ID_AIRSPEED = 295
 MAVLINK_MSG_ID_GLOBAL_POSITION_SENSOR = 296
 MAVLINK_MSG_ID_WIFI_CONFIG_AP = 299
+MAVLINK_MSG_ID_PROTOCOL_VERSION = 300
 MAVLINK_MSG_ID_AIS_VESSEL = 301
 MAVLINK_MSG_ID_UAVCAN_NODE_STATUS = 310
 MAVLINK_MSG_ID_UAVCAN_NODE_INFO = 311
@@ -6498,21 +6685,40 @@ MAVLINK_MSG_ID_OBSTACLE_DISTANCE = 330
 MAVLINK_MSG_ID_ODOMETRY = 331
 MAVLINK_MSG_ID_TRAJECTORY_REPRESENTATION_WAYPOINTS = 332
 MAVLINK_MSG_ID_TRAJECTORY_REPRESENTATION_BEZIER = 333
+MAVLINK_MSG_ID_CELLULAR_STATUS = 334
 MAVLINK_MSG_ID_ISBD_LINK_STATUS = 335
+MAVLINK_MSG_ID_CELLULAR_CONFIG = 336
 MAVLINK_MSG_ID_RAW_RPM = 339
 MAVLINK_MSG_ID_UTM_GLOBAL_POSITION = 340
 MAVLINK_MSG_ID_PARAM_ERROR = 345
 MAVLINK_MSG_ID_DEBUG_FLOAT_ARRAY = 350
 MAVLINK_MSG_ID_ORBIT_EXECUTION_STATUS = 360
 MAVLINK_MSG_ID_SMART_BATTERY_INFO = 370
+MAVLINK_MSG_ID_FIGURE_EIGHT_EXECUTION_STATUS = 361
+MAVLINK_MSG_ID_FUEL_STATUS = 371
+MAVLINK_MSG_ID_BATTERY_INFO = 372
 MAVLINK_MSG_ID_GENERATOR_STATUS = 373
 MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS = 375
 MAVLINK_MSG_ID_RELAY_STATUS = 376
+MAVLINK_MSG_ID_TIME_ESTIMATE_TO_TARGET = 380
 MAVLINK_MSG_ID_TUNNEL = 385
 MAVLINK_MSG_ID_CAN_FRAME = 386
+MAVLINK_MSG_ID_ONBOARD_COMPUTER_STATUS = 390
+MAVLINK_MSG_ID_COMPONENT_INFORMATION = 395
+MAVLINK_MSG_ID_COMPONENT_INFORMATION_BASIC = 396
+MAVLINK_MSG_ID_COMPONENT_METADATA = 397
+MAVLINK_MSG_ID_PLAY_TUNE_V2 = 400
+MAVLINK_MSG_ID_SUPPORTED_TUNES = 401
+MAVLINK_MSG_ID_EVENT = 410
+MAVLINK_MSG_ID_CURRENT_EVENT_SEQUENCE = 411
+MAVLINK_MSG_ID_REQUEST_EVENT = 412
+MAVLINK_MSG_ID_RESPONSE_EVENT_ERROR = 413
+MAVLINK_MSG_ID_AVAILABLE_MODES = 435
+MAVLINK_MSG_ID_CURRENT_MODE = 436
+MAVLINK_MSG_ID_AVAILABLE_MODES_MONITOR = 437
+MAVLINK_MSG_ID_ILLUMINATOR_STATUS = 440
 MAVLINK_MSG_ID_CANFD_FRAME = 387
 MAVLINK_MSG_ID_CAN_FILTER_MODIFY = 388
-MAVLINK_MSG_ID_ONBOARD_COMPUTER_STATUS = 390
 MAVLINK_MSG_ID_WHEEL_DISTANCE = 9000
 MAVLINK_MSG_ID_WINCH_STATUS = 9005
 MAVLINK_MSG_ID_OPEN_DRONE_ID_BASIC_ID = 12900
@@ -6528,92 +6734,6 @@ MAVLINK_MSG_ID_HYGROMETER_SENSOR = 12920
 MAVLINK_MSG_ID_GLOBAL_POSITION_INT = 33
 MAVLINK_MSG_ID_AUTOPILOT_VERSION = 148
 MAVLINK_MSG_ID_HEARTBEAT = 0
-
-
-class MAVLink_esc_status_message(MAVLink_message):
-    """
-    ESC information for higher rate streaming (as in upstream
-    common.xml). The SITL reports true rotor speeds here.
-    """
-
-    id = MAVLINK_MSG_ID_ESC_STATUS
-    msgname = "ESC_STATUS"
-    fieldnames = ["index", "time_usec", "rpm", "voltage", "current"]
-    ordered_fieldnames = ["time_usec", "rpm", "voltage", "current", "index"]
-    fieldtypes = ["uint8_t", "uint64_t", "int32_t", "float", "float"]
-    fielddisplays_by_name: Dict[str, str] = {}
-    fieldenums_by_name: Dict[str, str] = {}
-    fieldunits_by_name: Dict[str, str] = {"time_usec": "us", "rpm": "rpm", "voltage": "V", "current": "A"}
-    native_format = bytearray(b"<QiffB")
-    orders = [4, 0, 1, 2, 3]
-    lengths = [1, 4, 4, 4, 1]
-    array_lengths = [0, 4, 4, 4, 0]
-    crc_extra = 10
-    unpacker = struct.Struct("<Q4i4f4fB")
-    instance_field = None
-    instance_offset = -1
-
-    def __init__(self, index: int, time_usec: int, rpm: Sequence[int], voltage: Sequence[float], current: Sequence[float]):
-        MAVLink_message.__init__(self, MAVLink_esc_status_message.id, MAVLink_esc_status_message.msgname)
-        self._fieldnames = MAVLink_esc_status_message.fieldnames
-        self._instance_field = MAVLink_esc_status_message.instance_field
-        self._instance_offset = MAVLink_esc_status_message.instance_offset
-        self.index = index
-        self.time_usec = time_usec
-        self.rpm = rpm
-        self.voltage = voltage
-        self.current = current
-
-    def pack(self, mav: "MAVLink", force_mavlink1: bool = False) -> bytes:
-        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.time_usec, self.rpm[0], self.rpm[1], self.rpm[2], self.rpm[3], self.voltage[0], self.voltage[1], self.voltage[2], self.voltage[3], self.current[0], self.current[1], self.current[2], self.current[3], self.index), force_mavlink1=force_mavlink1)
-
-
-# Define name on the class for backwards compatibility (it is now msgname).
-# Done with setattr to hide the class variable from mypy.
-setattr(MAVLink_esc_status_message, "name", mavlink_msg_deprecated_name_property())
-
-
-class MAVLink_protocol_version_message(MAVLink_message):
-    """
-    Version and capability of protocol version (as in upstream
-    minimal.xml).
-    """
-
-    id = MAVLINK_MSG_ID_PROTOCOL_VERSION
-    msgname = "PROTOCOL_VERSION"
-    fieldnames = ["version", "min_version", "max_version", "spec_version_hash", "library_version_hash"]
-    ordered_fieldnames = ["version", "min_version", "max_version", "spec_version_hash", "library_version_hash"]
-    fieldtypes = ["uint16_t", "uint16_t", "uint16_t", "uint8_t", "uint8_t"]
-    fielddisplays_by_name: Dict[str, str] = {}
-    fieldenums_by_name: Dict[str, str] = {}
-    fieldunits_by_name: Dict[str, str] = {}
-    native_format = bytearray(b"<HHHBB")
-    orders = [0, 1, 2, 3, 4]
-    lengths = [1, 1, 1, 8, 8]
-    array_lengths = [0, 0, 0, 8, 8]
-    crc_extra = 217
-    unpacker = struct.Struct("<HHH8B8B")
-    instance_field = None
-    instance_offset = -1
-
-    def __init__(self, version: int, min_version: int, max_version: int, spec_version_hash: Sequence[int], library_version_hash: Sequence[int]):
-        MAVLink_message.__init__(self, MAVLink_protocol_version_message.id, MAVLink_protocol_version_message.msgname)
-        self._fieldnames = MAVLink_protocol_version_message.fieldnames
-        self._instance_field = MAVLink_protocol_version_message.instance_field
-        self._instance_offset = MAVLink_protocol_version_message.instance_offset
-        self.version = version
-        self.min_version = min_version
-        self.max_version = max_version
-        self.spec_version_hash = spec_version_hash
-        self.library_version_hash = library_version_hash
-
-    def pack(self, mav: "MAVLink", force_mavlink1: bool = False) -> bytes:
-        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.version, self.min_version, self.max_version, self.spec_version_hash[0], self.spec_version_hash[1], self.spec_version_hash[2], self.spec_version_hash[3], self.spec_version_hash[4], self.spec_version_hash[5], self.spec_version_hash[6], self.spec_version_hash[7], self.library_version_hash[0], self.library_version_hash[1], self.library_version_hash[2], self.library_version_hash[3], self.library_version_hash[4], self.library_version_hash[5], self.library_version_hash[6], self.library_version_hash[7]), force_mavlink1=force_mavlink1)
-
-
-# Define name on the class for backwards compatibility (it is now msgname).
-# Done with setattr to hide the class variable from mypy.
-setattr(MAVLink_protocol_version_message, "name", mavlink_msg_deprecated_name_property())
 
 
 class MAVLink_sys_status_message(MAVLink_message):
@@ -6882,6 +7002,55 @@ class MAVLink_auth_key_message(MAVLink_message):
 # Define name on the class for backwards compatibility (it is now msgname).
 # Done with setattr to hide the class variable from mypy.
 setattr(MAVLink_auth_key_message, "name", mavlink_msg_deprecated_name_property())
+
+
+class MAVLink_link_node_status_message(MAVLink_message):
+    """
+    Status generated in each node in the communication chain and
+    injected into MAVLink stream.
+    """
+
+    id = MAVLINK_MSG_ID_LINK_NODE_STATUS
+    msgname = "LINK_NODE_STATUS"
+    fieldnames = ["timestamp", "tx_buf", "rx_buf", "tx_rate", "rx_rate", "rx_parse_err", "tx_overflows", "rx_overflows", "messages_sent", "messages_received", "messages_lost"]
+    ordered_fieldnames = ["timestamp", "tx_rate", "rx_rate", "messages_sent", "messages_received", "messages_lost", "rx_parse_err", "tx_overflows", "rx_overflows", "tx_buf", "rx_buf"]
+    fieldtypes = ["uint64_t", "uint8_t", "uint8_t", "uint32_t", "uint32_t", "uint16_t", "uint16_t", "uint16_t", "uint32_t", "uint32_t", "uint32_t"]
+    fielddisplays_by_name: Dict[str, str] = {}
+    fieldenums_by_name: Dict[str, str] = {}
+    fieldunits_by_name: Dict[str, str] = {"timestamp": "ms", "tx_buf": "%", "rx_buf": "%", "tx_rate": "bytes/s", "rx_rate": "bytes/s", "rx_parse_err": "bytes", "tx_overflows": "bytes", "rx_overflows": "bytes"}
+    native_format = bytearray(b"<QIIIIIHHHBB")
+    orders = [0, 9, 10, 1, 2, 6, 7, 8, 3, 4, 5]
+    lengths = [1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1]
+    array_lengths = [0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0]
+    crc_extra = 117
+    unpacker = struct.Struct("<QIIIIIHHHBB")
+    instance_field = None
+    instance_offset = -1
+
+    def __init__(self, timestamp: int, tx_buf: int, rx_buf: int, tx_rate: int, rx_rate: int, rx_parse_err: int, tx_overflows: int, rx_overflows: int, messages_sent: int, messages_received: int, messages_lost: int):
+        MAVLink_message.__init__(self, MAVLink_link_node_status_message.id, MAVLink_link_node_status_message.msgname)
+        self._fieldnames = MAVLink_link_node_status_message.fieldnames
+        self._instance_field = MAVLink_link_node_status_message.instance_field
+        self._instance_offset = MAVLink_link_node_status_message.instance_offset
+        self.timestamp = timestamp
+        self.tx_buf = tx_buf
+        self.rx_buf = rx_buf
+        self.tx_rate = tx_rate
+        self.rx_rate = rx_rate
+        self.rx_parse_err = rx_parse_err
+        self.tx_overflows = tx_overflows
+        self.rx_overflows = rx_overflows
+        self.messages_sent = messages_sent
+        self.messages_received = messages_received
+        self.messages_lost = messages_lost
+
+    def pack(self, mav: "MAVLink", force_mavlink1: bool = False) -> bytes:
+        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.timestamp, self.tx_rate, self.rx_rate, self.messages_sent, self.messages_received, self.messages_lost, self.rx_parse_err, self.tx_overflows, self.rx_overflows, self.tx_buf, self.rx_buf), force_mavlink1=force_mavlink1)
+
+
+# Define name on the class for backwards compatibility (it is now msgname).
+# Done with setattr to hide the class variable from mypy.
+setattr(MAVLink_link_node_status_message, "name", mavlink_msg_deprecated_name_property())
 
 
 class MAVLink_set_mode_message(MAVLink_message):
@@ -7271,9 +7440,7 @@ class MAVLink_raw_imu_message(MAVLink_message):
     The RAW IMU readings for a 9DOF sensor, which is identified by the
     id (default IMU1). This message should always contain the true raw
     values without any scaling to allow data capture and system
-    debugging. On ArduPilot platforms, this message is identical to
-    SCALED_IMU. By default, only RAW_IMU is sent via telemetry for
-    historical reasons, SCALED_IMU can be requested.
+    debugging.
     """
 
     id = MAVLINK_MSG_ID_RAW_IMU
@@ -7283,7 +7450,7 @@ class MAVLink_raw_imu_message(MAVLink_message):
     fieldtypes = ["uint64_t", "int16_t", "int16_t", "int16_t", "int16_t", "int16_t", "int16_t", "int16_t", "int16_t", "int16_t", "uint8_t", "int16_t"]
     fielddisplays_by_name: Dict[str, str] = {}
     fieldenums_by_name: Dict[str, str] = {}
-    fieldunits_by_name: Dict[str, str] = {"time_usec": "us", "xacc": "mG", "yacc": "mG", "zacc": "mG", "xgyro": "mrad/s", "ygyro": "mrad/s", "zgyro": "mrad/s", "xmag": "mgauss", "ymag": "mgauss", "zmag": "mgauss", "temperature": "cdegC"}
+    fieldunits_by_name: Dict[str, str] = {"time_usec": "us", "temperature": "cdegC"}
     native_format = bytearray(b"<QhhhhhhhhhBh")
     orders = [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11]
     lengths = [1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1]
@@ -7671,8 +7838,8 @@ class MAVLink_servo_output_raw_message(MAVLink_message):
     array_lengths = [0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0]
     crc_extra = 222
     unpacker = struct.Struct("<IHHHHHHHHBHHHHHHHH")
-    instance_field = "port"
-    instance_offset = 20
+    instance_field = None
+    instance_offset = -1
 
     def __init__(self, time_usec: int, port: int, servo1_raw: int, servo2_raw: int, servo3_raw: int, servo4_raw: int, servo5_raw: int, servo6_raw: int, servo7_raw: int, servo8_raw: int, servo9_raw: int = 0, servo10_raw: int = 0, servo11_raw: int = 0, servo12_raw: int = 0, servo13_raw: int = 0, servo14_raw: int = 0, servo15_raw: int = 0, servo16_raw: int = 0):
         MAVLink_message.__init__(self, MAVLink_servo_output_raw_message.id, MAVLink_servo_output_raw_message.msgname)
@@ -7798,9 +7965,9 @@ setattr(MAVLink_mission_write_partial_list_message, "name", mavlink_msg_deprecat
 
 class MAVLink_mission_item_message(MAVLink_message):
     """
-    Message encoding a mission item. This message is emitted to
-    announce                 the presence of a mission item and to set
-    a mission item on the system. The mission item can be either in x,
+    Message encoding a mission item.         This message is emitted
+    to announce the presence of a mission item and to set a mission
+    item on the system.         The mission item can be either in x,
     y, z meters (type: LOCAL) or x:lat, y:lon, z:altitude. Local frame
     is Z-down, right handed (NED), global frame is Z-up, right handed
     (ENU). NaN may be used to indicate an optional/default value (e.g.
@@ -7962,22 +8129,22 @@ class MAVLink_mission_current_message(MAVLink_message):
 
     id = MAVLINK_MSG_ID_MISSION_CURRENT
     msgname = "MISSION_CURRENT"
-    fieldnames = ["seq", "total", "mission_state", "mission_mode"]
-    ordered_fieldnames = ["seq", "total", "mission_state", "mission_mode"]
-    fieldtypes = ["uint16_t", "uint16_t", "uint8_t", "uint8_t"]
+    fieldnames = ["seq", "total", "mission_state", "mission_mode", "mission_id", "fence_id", "rally_points_id"]
+    ordered_fieldnames = ["seq", "total", "mission_state", "mission_mode", "mission_id", "fence_id", "rally_points_id"]
+    fieldtypes = ["uint16_t", "uint16_t", "uint8_t", "uint8_t", "uint32_t", "uint32_t", "uint32_t"]
     fielddisplays_by_name: Dict[str, str] = {}
     fieldenums_by_name: Dict[str, str] = {"mission_state": "MISSION_STATE"}
     fieldunits_by_name: Dict[str, str] = {}
-    native_format = bytearray(b"<HHBB")
-    orders = [0, 1, 2, 3]
-    lengths = [1, 1, 1, 1]
-    array_lengths = [0, 0, 0, 0]
+    native_format = bytearray(b"<HHBBIII")
+    orders = [0, 1, 2, 3, 4, 5, 6]
+    lengths = [1, 1, 1, 1, 1, 1, 1]
+    array_lengths = [0, 0, 0, 0, 0, 0, 0]
     crc_extra = 28
-    unpacker = struct.Struct("<HHBB")
+    unpacker = struct.Struct("<HHBBIII")
     instance_field = None
     instance_offset = -1
 
-    def __init__(self, seq: int, total: int = 0, mission_state: int = 0, mission_mode: int = 0):
+    def __init__(self, seq: int, total: int = 0, mission_state: int = 0, mission_mode: int = 0, mission_id: int = 0, fence_id: int = 0, rally_points_id: int = 0):
         MAVLink_message.__init__(self, MAVLink_mission_current_message.id, MAVLink_mission_current_message.msgname)
         self._fieldnames = MAVLink_mission_current_message.fieldnames
         self._instance_field = MAVLink_mission_current_message.instance_field
@@ -7986,9 +8153,12 @@ class MAVLink_mission_current_message(MAVLink_message):
         self.total = total
         self.mission_state = mission_state
         self.mission_mode = mission_mode
+        self.mission_id = mission_id
+        self.fence_id = fence_id
+        self.rally_points_id = rally_points_id
 
     def pack(self, mav: "MAVLink", force_mavlink1: bool = False) -> bytes:
-        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.seq, self.total, self.mission_state, self.mission_mode), force_mavlink1=force_mavlink1)
+        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.seq, self.total, self.mission_state, self.mission_mode, self.mission_id, self.fence_id, self.rally_points_id), force_mavlink1=force_mavlink1)
 
 
 # Define name on the class for backwards compatibility (it is now msgname).
@@ -8047,22 +8217,22 @@ class MAVLink_mission_count_message(MAVLink_message):
 
     id = MAVLINK_MSG_ID_MISSION_COUNT
     msgname = "MISSION_COUNT"
-    fieldnames = ["target_system", "target_component", "count", "mission_type"]
-    ordered_fieldnames = ["count", "target_system", "target_component", "mission_type"]
-    fieldtypes = ["uint8_t", "uint8_t", "uint16_t", "uint8_t"]
+    fieldnames = ["target_system", "target_component", "count", "mission_type", "opaque_id"]
+    ordered_fieldnames = ["count", "target_system", "target_component", "mission_type", "opaque_id"]
+    fieldtypes = ["uint8_t", "uint8_t", "uint16_t", "uint8_t", "uint32_t"]
     fielddisplays_by_name: Dict[str, str] = {}
     fieldenums_by_name: Dict[str, str] = {"mission_type": "MAV_MISSION_TYPE"}
     fieldunits_by_name: Dict[str, str] = {}
-    native_format = bytearray(b"<HBBB")
-    orders = [1, 2, 0, 3]
-    lengths = [1, 1, 1, 1]
-    array_lengths = [0, 0, 0, 0]
+    native_format = bytearray(b"<HBBBI")
+    orders = [1, 2, 0, 3, 4]
+    lengths = [1, 1, 1, 1, 1]
+    array_lengths = [0, 0, 0, 0, 0]
     crc_extra = 221
-    unpacker = struct.Struct("<HBBB")
+    unpacker = struct.Struct("<HBBBI")
     instance_field = None
     instance_offset = -1
 
-    def __init__(self, target_system: int, target_component: int, count: int, mission_type: int = 0):
+    def __init__(self, target_system: int, target_component: int, count: int, mission_type: int = 0, opaque_id: int = 0):
         MAVLink_message.__init__(self, MAVLink_mission_count_message.id, MAVLink_mission_count_message.msgname)
         self._fieldnames = MAVLink_mission_count_message.fieldnames
         self._instance_field = MAVLink_mission_count_message.instance_field
@@ -8071,9 +8241,10 @@ class MAVLink_mission_count_message(MAVLink_message):
         self.target_component = target_component
         self.count = count
         self.mission_type = mission_type
+        self.opaque_id = opaque_id
 
     def pack(self, mav: "MAVLink", force_mavlink1: bool = False) -> bytes:
-        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.count, self.target_system, self.target_component, self.mission_type), force_mavlink1=force_mavlink1)
+        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.count, self.target_system, self.target_component, self.mission_type, self.opaque_id), force_mavlink1=force_mavlink1)
 
 
 # Define name on the class for backwards compatibility (it is now msgname).
@@ -8170,22 +8341,22 @@ class MAVLink_mission_ack_message(MAVLink_message):
 
     id = MAVLINK_MSG_ID_MISSION_ACK
     msgname = "MISSION_ACK"
-    fieldnames = ["target_system", "target_component", "type", "mission_type"]
-    ordered_fieldnames = ["target_system", "target_component", "type", "mission_type"]
-    fieldtypes = ["uint8_t", "uint8_t", "uint8_t", "uint8_t"]
+    fieldnames = ["target_system", "target_component", "type", "mission_type", "opaque_id"]
+    ordered_fieldnames = ["target_system", "target_component", "type", "mission_type", "opaque_id"]
+    fieldtypes = ["uint8_t", "uint8_t", "uint8_t", "uint8_t", "uint32_t"]
     fielddisplays_by_name: Dict[str, str] = {}
     fieldenums_by_name: Dict[str, str] = {"type": "MAV_MISSION_RESULT", "mission_type": "MAV_MISSION_TYPE"}
     fieldunits_by_name: Dict[str, str] = {}
-    native_format = bytearray(b"<BBBB")
-    orders = [0, 1, 2, 3]
-    lengths = [1, 1, 1, 1]
-    array_lengths = [0, 0, 0, 0]
+    native_format = bytearray(b"<BBBBI")
+    orders = [0, 1, 2, 3, 4]
+    lengths = [1, 1, 1, 1, 1]
+    array_lengths = [0, 0, 0, 0, 0]
     crc_extra = 153
-    unpacker = struct.Struct("<BBBB")
+    unpacker = struct.Struct("<BBBBI")
     instance_field = None
     instance_offset = -1
 
-    def __init__(self, target_system: int, target_component: int, type: int, mission_type: int = 0):
+    def __init__(self, target_system: int, target_component: int, type: int, mission_type: int = 0, opaque_id: int = 0):
         MAVLink_message.__init__(self, MAVLink_mission_ack_message.id, MAVLink_mission_ack_message.msgname)
         self._fieldnames = MAVLink_mission_ack_message.fieldnames
         self._instance_field = MAVLink_mission_ack_message.instance_field
@@ -8194,9 +8365,10 @@ class MAVLink_mission_ack_message(MAVLink_message):
         self.target_component = target_component
         self.type = type
         self.mission_type = mission_type
+        self.opaque_id = opaque_id
 
     def pack(self, mav: "MAVLink", force_mavlink1: bool = False) -> bytes:
-        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.target_system, self.target_component, self.type, self.mission_type), force_mavlink1=force_mavlink1)
+        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.target_system, self.target_component, self.type, self.mission_type, self.opaque_id), force_mavlink1=force_mavlink1)
 
 
 # Define name on the class for backwards compatibility (it is now msgname).
@@ -8820,10 +8992,11 @@ setattr(MAVLink_data_stream_message, "name", mavlink_msg_deprecated_name_propert
 
 class MAVLink_manual_control_message(MAVLink_message):
     """
-    This message provides an API for manually controlling the vehicle
-    using standard joystick axes nomenclature, along with a joystick-
-    like input device. Unused axes can be disabled and buttons states
-    are transmitted as individual on/off bits of a bitmask
+    Manual (joystick) control message.         This message represents
+    movement axes and button using standard joystick axes
+    nomenclature. Unused axes can be disabled and buttons states are
+    transmitted as individual on/off bits of a bitmask. For more
+    information see https://mavlink.io/en/manual_control.html
     """
 
     id = MAVLINK_MSG_ID_MANUAL_CONTROL
@@ -9041,9 +9214,18 @@ setattr(MAVLink_vfr_hud_message, "name", mavlink_msg_deprecated_name_property())
 
 class MAVLink_command_int_message(MAVLink_message):
     """
-    Message encoding a command with parameters as scaled integers.
-    Scaling depends on the actual command value. The command
-    microservice is documented at
+    Send a command with up to seven parameters to the MAV, where
+    params 5 and 6 are integers and the other values are floats. This
+    is preferred over COMMAND_LONG as it allows the MAV_FRAME to be
+    specified for interpreting positional information, such as
+    altitude. COMMAND_INT is also preferred when sending latitude and
+    longitude data in params 5 and 6, as it allows for greater
+    precision. Param 5 and 6 encode positional data as scaled
+    integers, where the scaling depends on the actual command value.
+    NaN or INT32_MAX may be used in float/integer params
+    (respectively) to indicate optional/default values (e.g. to use
+    the component's current latitude, yaw rather than a specific
+    value). The command microservice is documented at
     https://mavlink.io/en/services/command.html
     """
 
@@ -9159,7 +9341,7 @@ class MAVLink_command_ack_message(MAVLink_message):
     fieldtypes = ["uint16_t", "uint8_t", "uint8_t", "int32_t", "uint8_t", "uint8_t"]
     fielddisplays_by_name: Dict[str, str] = {}
     fieldenums_by_name: Dict[str, str] = {"command": "MAV_CMD", "result": "MAV_RESULT"}
-    fieldunits_by_name: Dict[str, str] = {}
+    fieldunits_by_name: Dict[str, str] = {"progress": "%"}
     native_format = bytearray(b"<HBBiBB")
     orders = [0, 1, 2, 3, 4, 5]
     lengths = [1, 1, 1, 1, 1, 1]
@@ -9188,6 +9370,53 @@ class MAVLink_command_ack_message(MAVLink_message):
 # Define name on the class for backwards compatibility (it is now msgname).
 # Done with setattr to hide the class variable from mypy.
 setattr(MAVLink_command_ack_message, "name", mavlink_msg_deprecated_name_property())
+
+
+class MAVLink_command_cancel_message(MAVLink_message):
+    """
+    Cancel a long running command. The target system should respond
+    with a COMMAND_ACK to the original command with
+    result=MAV_RESULT_CANCELLED if the long running process was
+    cancelled. If it has already completed, the cancel action can be
+    ignored. The cancel action can be retried until some sort of
+    acknowledgement to the original command has been received. The
+    command microservice is documented at
+    https://mavlink.io/en/services/command.html
+    """
+
+    id = MAVLINK_MSG_ID_COMMAND_CANCEL
+    msgname = "COMMAND_CANCEL"
+    fieldnames = ["target_system", "target_component", "command"]
+    ordered_fieldnames = ["command", "target_system", "target_component"]
+    fieldtypes = ["uint8_t", "uint8_t", "uint16_t"]
+    fielddisplays_by_name: Dict[str, str] = {}
+    fieldenums_by_name: Dict[str, str] = {"command": "MAV_CMD"}
+    fieldunits_by_name: Dict[str, str] = {}
+    native_format = bytearray(b"<HBB")
+    orders = [1, 2, 0]
+    lengths = [1, 1, 1]
+    array_lengths = [0, 0, 0]
+    crc_extra = 14
+    unpacker = struct.Struct("<HBB")
+    instance_field = None
+    instance_offset = -1
+
+    def __init__(self, target_system: int, target_component: int, command: int):
+        MAVLink_message.__init__(self, MAVLink_command_cancel_message.id, MAVLink_command_cancel_message.msgname)
+        self._fieldnames = MAVLink_command_cancel_message.fieldnames
+        self._instance_field = MAVLink_command_cancel_message.instance_field
+        self._instance_offset = MAVLink_command_cancel_message.instance_offset
+        self.target_system = target_system
+        self.target_component = target_component
+        self.command = command
+
+    def pack(self, mav: "MAVLink", force_mavlink1: bool = False) -> bytes:
+        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.command, self.target_system, self.target_component), force_mavlink1=force_mavlink1)
+
+
+# Define name on the class for backwards compatibility (it is now msgname).
+# Done with setattr to hide the class variable from mypy.
+setattr(MAVLink_command_cancel_message, "name", mavlink_msg_deprecated_name_property())
 
 
 class MAVLink_manual_setpoint_message(MAVLink_message):
@@ -9242,22 +9471,22 @@ class MAVLink_set_attitude_target_message(MAVLink_message):
 
     id = MAVLINK_MSG_ID_SET_ATTITUDE_TARGET
     msgname = "SET_ATTITUDE_TARGET"
-    fieldnames = ["time_boot_ms", "target_system", "target_component", "type_mask", "q", "body_roll_rate", "body_pitch_rate", "body_yaw_rate", "thrust"]
-    ordered_fieldnames = ["time_boot_ms", "q", "body_roll_rate", "body_pitch_rate", "body_yaw_rate", "thrust", "target_system", "target_component", "type_mask"]
-    fieldtypes = ["uint32_t", "uint8_t", "uint8_t", "uint8_t", "float", "float", "float", "float", "float"]
+    fieldnames = ["time_boot_ms", "target_system", "target_component", "type_mask", "q", "body_roll_rate", "body_pitch_rate", "body_yaw_rate", "thrust", "thrust_body"]
+    ordered_fieldnames = ["time_boot_ms", "q", "body_roll_rate", "body_pitch_rate", "body_yaw_rate", "thrust", "target_system", "target_component", "type_mask", "thrust_body"]
+    fieldtypes = ["uint32_t", "uint8_t", "uint8_t", "uint8_t", "float", "float", "float", "float", "float", "float"]
     fielddisplays_by_name: Dict[str, str] = {"type_mask": "bitmask"}
     fieldenums_by_name: Dict[str, str] = {"type_mask": "ATTITUDE_TARGET_TYPEMASK"}
     fieldunits_by_name: Dict[str, str] = {"time_boot_ms": "ms", "body_roll_rate": "rad/s", "body_pitch_rate": "rad/s", "body_yaw_rate": "rad/s"}
-    native_format = bytearray(b"<IfffffBBB")
-    orders = [0, 6, 7, 8, 1, 2, 3, 4, 5]
-    lengths = [1, 4, 1, 1, 1, 1, 1, 1, 1]
-    array_lengths = [0, 4, 0, 0, 0, 0, 0, 0, 0]
+    native_format = bytearray(b"<IfffffBBBf")
+    orders = [0, 6, 7, 8, 1, 2, 3, 4, 5, 9]
+    lengths = [1, 4, 1, 1, 1, 1, 1, 1, 1, 3]
+    array_lengths = [0, 4, 0, 0, 0, 0, 0, 0, 0, 3]
     crc_extra = 49
-    unpacker = struct.Struct("<I4fffffBBB")
+    unpacker = struct.Struct("<I4fffffBBB3f")
     instance_field = None
     instance_offset = -1
 
-    def __init__(self, time_boot_ms: int, target_system: int, target_component: int, type_mask: int, q: Sequence[float], body_roll_rate: float, body_pitch_rate: float, body_yaw_rate: float, thrust: float):
+    def __init__(self, time_boot_ms: int, target_system: int, target_component: int, type_mask: int, q: Sequence[float], body_roll_rate: float, body_pitch_rate: float, body_yaw_rate: float, thrust: float, thrust_body: Sequence[float] = (0, 0, 0)):
         MAVLink_message.__init__(self, MAVLink_set_attitude_target_message.id, MAVLink_set_attitude_target_message.msgname)
         self._fieldnames = MAVLink_set_attitude_target_message.fieldnames
         self._instance_field = MAVLink_set_attitude_target_message.instance_field
@@ -9271,9 +9500,10 @@ class MAVLink_set_attitude_target_message(MAVLink_message):
         self.body_pitch_rate = body_pitch_rate
         self.body_yaw_rate = body_yaw_rate
         self.thrust = thrust
+        self.thrust_body = thrust_body
 
     def pack(self, mav: "MAVLink", force_mavlink1: bool = False) -> bytes:
-        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.time_boot_ms, self.q[0], self.q[1], self.q[2], self.q[3], self.body_roll_rate, self.body_pitch_rate, self.body_yaw_rate, self.thrust, self.target_system, self.target_component, self.type_mask), force_mavlink1=force_mavlink1)
+        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.time_boot_ms, self.q[0], self.q[1], self.q[2], self.q[3], self.body_roll_rate, self.body_pitch_rate, self.body_yaw_rate, self.thrust, self.target_system, self.target_component, self.type_mask, self.thrust_body[0], self.thrust_body[1], self.thrust_body[2]), force_mavlink1=force_mavlink1)
 
 
 # Define name on the class for backwards compatibility (it is now msgname).
@@ -9804,7 +10034,7 @@ class MAVLink_optical_flow_message(MAVLink_message):
     fieldtypes = ["uint64_t", "uint8_t", "int16_t", "int16_t", "float", "float", "uint8_t", "float", "float", "float"]
     fielddisplays_by_name: Dict[str, str] = {}
     fieldenums_by_name: Dict[str, str] = {}
-    fieldunits_by_name: Dict[str, str] = {"time_usec": "us", "flow_x": "rad/s", "flow_y": "rad/s", "flow_comp_m_x": "m/s", "flow_comp_m_y": "m/s", "ground_distance": "m", "flow_rate_x": "rad/s", "flow_rate_y": "rad/s"}
+    fieldunits_by_name: Dict[str, str] = {"time_usec": "us", "flow_x": "dpix", "flow_y": "dpix", "flow_comp_m_x": "m/s", "flow_comp_m_y": "m/s", "ground_distance": "m", "flow_rate_x": "rad/s", "flow_rate_y": "rad/s"}
     native_format = bytearray(b"<QfffhhBBff")
     orders = [0, 6, 4, 5, 1, 2, 7, 3, 8, 9]
     lengths = [1, 1, 1, 1, 1, 1, 1, 1, 1, 1]
@@ -10346,31 +10576,33 @@ class MAVLink_timesync_message(MAVLink_message):
 
     id = MAVLINK_MSG_ID_TIMESYNC
     msgname = "TIMESYNC"
-    fieldnames = ["tc1", "ts1"]
-    ordered_fieldnames = ["tc1", "ts1"]
-    fieldtypes = ["int64_t", "int64_t"]
+    fieldnames = ["tc1", "ts1", "target_system", "target_component"]
+    ordered_fieldnames = ["tc1", "ts1", "target_system", "target_component"]
+    fieldtypes = ["int64_t", "int64_t", "uint8_t", "uint8_t"]
     fielddisplays_by_name: Dict[str, str] = {}
     fieldenums_by_name: Dict[str, str] = {}
     fieldunits_by_name: Dict[str, str] = {"tc1": "ns", "ts1": "ns"}
-    native_format = bytearray(b"<qq")
-    orders = [0, 1]
-    lengths = [1, 1]
-    array_lengths = [0, 0]
+    native_format = bytearray(b"<qqBB")
+    orders = [0, 1, 2, 3]
+    lengths = [1, 1, 1, 1]
+    array_lengths = [0, 0, 0, 0]
     crc_extra = 34
-    unpacker = struct.Struct("<qq")
+    unpacker = struct.Struct("<qqBB")
     instance_field = None
     instance_offset = -1
 
-    def __init__(self, tc1: int, ts1: int):
+    def __init__(self, tc1: int, ts1: int, target_system: int = 0, target_component: int = 0):
         MAVLink_message.__init__(self, MAVLink_timesync_message.id, MAVLink_timesync_message.msgname)
         self._fieldnames = MAVLink_timesync_message.fieldnames
         self._instance_field = MAVLink_timesync_message.instance_field
         self._instance_offset = MAVLink_timesync_message.instance_offset
         self.tc1 = tc1
         self.ts1 = ts1
+        self.target_system = target_system
+        self.target_component = target_component
 
     def pack(self, mav: "MAVLink", force_mavlink1: bool = False) -> bytes:
-        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.tc1, self.ts1), force_mavlink1=force_mavlink1)
+        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.tc1, self.ts1, self.target_system, self.target_component), force_mavlink1=force_mavlink1)
 
 
 # Define name on the class for backwards compatibility (it is now msgname).
@@ -11022,22 +11254,22 @@ class MAVLink_serial_control_message(MAVLink_message):
 
     id = MAVLINK_MSG_ID_SERIAL_CONTROL
     msgname = "SERIAL_CONTROL"
-    fieldnames = ["device", "flags", "timeout", "baudrate", "count", "data"]
-    ordered_fieldnames = ["baudrate", "timeout", "device", "flags", "count", "data"]
-    fieldtypes = ["uint8_t", "uint8_t", "uint16_t", "uint32_t", "uint8_t", "uint8_t"]
+    fieldnames = ["device", "flags", "timeout", "baudrate", "count", "data", "target_system", "target_component"]
+    ordered_fieldnames = ["baudrate", "timeout", "device", "flags", "count", "data", "target_system", "target_component"]
+    fieldtypes = ["uint8_t", "uint8_t", "uint16_t", "uint32_t", "uint8_t", "uint8_t", "uint8_t", "uint8_t"]
     fielddisplays_by_name: Dict[str, str] = {"flags": "bitmask"}
     fieldenums_by_name: Dict[str, str] = {"device": "SERIAL_CONTROL_DEV", "flags": "SERIAL_CONTROL_FLAG"}
     fieldunits_by_name: Dict[str, str] = {"timeout": "ms", "baudrate": "bits/s", "count": "bytes"}
-    native_format = bytearray(b"<IHBBBB")
-    orders = [2, 3, 1, 0, 4, 5]
-    lengths = [1, 1, 1, 1, 1, 70]
-    array_lengths = [0, 0, 0, 0, 0, 70]
+    native_format = bytearray(b"<IHBBBBBB")
+    orders = [2, 3, 1, 0, 4, 5, 6, 7]
+    lengths = [1, 1, 1, 1, 1, 70, 1, 1]
+    array_lengths = [0, 0, 0, 0, 0, 70, 0, 0]
     crc_extra = 220
-    unpacker = struct.Struct("<IHBBB70B")
+    unpacker = struct.Struct("<IHBBB70BBB")
     instance_field = None
     instance_offset = -1
 
-    def __init__(self, device: int, flags: int, timeout: int, baudrate: int, count: int, data: Sequence[int]):
+    def __init__(self, device: int, flags: int, timeout: int, baudrate: int, count: int, data: Sequence[int], target_system: int = 0, target_component: int = 0):
         MAVLink_message.__init__(self, MAVLink_serial_control_message.id, MAVLink_serial_control_message.msgname)
         self._fieldnames = MAVLink_serial_control_message.fieldnames
         self._instance_field = MAVLink_serial_control_message.instance_field
@@ -11048,9 +11280,11 @@ class MAVLink_serial_control_message(MAVLink_message):
         self.baudrate = baudrate
         self.count = count
         self.data = data
+        self.target_system = target_system
+        self.target_component = target_component
 
     def pack(self, mav: "MAVLink", force_mavlink1: bool = False) -> bytes:
-        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.baudrate, self.timeout, self.device, self.flags, self.count, self.data[0], self.data[1], self.data[2], self.data[3], self.data[4], self.data[5], self.data[6], self.data[7], self.data[8], self.data[9], self.data[10], self.data[11], self.data[12], self.data[13], self.data[14], self.data[15], self.data[16], self.data[17], self.data[18], self.data[19], self.data[20], self.data[21], self.data[22], self.data[23], self.data[24], self.data[25], self.data[26], self.data[27], self.data[28], self.data[29], self.data[30], self.data[31], self.data[32], self.data[33], self.data[34], self.data[35], self.data[36], self.data[37], self.data[38], self.data[39], self.data[40], self.data[41], self.data[42], self.data[43], self.data[44], self.data[45], self.data[46], self.data[47], self.data[48], self.data[49], self.data[50], self.data[51], self.data[52], self.data[53], self.data[54], self.data[55], self.data[56], self.data[57], self.data[58], self.data[59], self.data[60], self.data[61], self.data[62], self.data[63], self.data[64], self.data[65], self.data[66], self.data[67], self.data[68], self.data[69]), force_mavlink1=force_mavlink1)
+        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.baudrate, self.timeout, self.device, self.flags, self.count, self.data[0], self.data[1], self.data[2], self.data[3], self.data[4], self.data[5], self.data[6], self.data[7], self.data[8], self.data[9], self.data[10], self.data[11], self.data[12], self.data[13], self.data[14], self.data[15], self.data[16], self.data[17], self.data[18], self.data[19], self.data[20], self.data[21], self.data[22], self.data[23], self.data[24], self.data[25], self.data[26], self.data[27], self.data[28], self.data[29], self.data[30], self.data[31], self.data[32], self.data[33], self.data[34], self.data[35], self.data[36], self.data[37], self.data[38], self.data[39], self.data[40], self.data[41], self.data[42], self.data[43], self.data[44], self.data[45], self.data[46], self.data[47], self.data[48], self.data[49], self.data[50], self.data[51], self.data[52], self.data[53], self.data[54], self.data[55], self.data[56], self.data[57], self.data[58], self.data[59], self.data[60], self.data[61], self.data[62], self.data[63], self.data[64], self.data[65], self.data[66], self.data[67], self.data[68], self.data[69], self.target_system, self.target_component), force_mavlink1=force_mavlink1)
 
 
 # Define name on the class for backwards compatibility (it is now msgname).
@@ -11355,7 +11589,7 @@ class MAVLink_terrain_request_message(MAVLink_message):
     fieldnames = ["lat", "lon", "grid_spacing", "mask"]
     ordered_fieldnames = ["mask", "lat", "lon", "grid_spacing"]
     fieldtypes = ["int32_t", "int32_t", "uint16_t", "uint64_t"]
-    fielddisplays_by_name: Dict[str, str] = {"mask": "bitmask"}
+    fielddisplays_by_name: Dict[str, str] = {}
     fieldenums_by_name: Dict[str, str] = {}
     fieldunits_by_name: Dict[str, str] = {"lat": "degE7", "lon": "degE7", "grid_spacing": "m"}
     native_format = bytearray(b"<QiiH")
@@ -11919,7 +12153,9 @@ setattr(MAVLink_control_system_state_message, "name", mavlink_msg_deprecated_nam
 
 class MAVLink_battery_status_message(MAVLink_message):
     """
-    Battery information
+    Battery information. Updates GCS with flight controller battery
+    status. Smart batteries also use this message, but may
+    additionally send BATTERY_INFO.
     """
 
     id = MAVLINK_MSG_ID_BATTERY_STATUS
@@ -12074,7 +12310,7 @@ class MAVLink_mag_cal_report_message(MAVLink_message):
     fieldnames = ["compass_id", "cal_mask", "cal_status", "autosaved", "fitness", "ofs_x", "ofs_y", "ofs_z", "diag_x", "diag_y", "diag_z", "offdiag_x", "offdiag_y", "offdiag_z", "orientation_confidence", "old_orientation", "new_orientation", "scale_factor"]
     ordered_fieldnames = ["fitness", "ofs_x", "ofs_y", "ofs_z", "diag_x", "diag_y", "diag_z", "offdiag_x", "offdiag_y", "offdiag_z", "compass_id", "cal_mask", "cal_status", "autosaved", "orientation_confidence", "old_orientation", "new_orientation", "scale_factor"]
     fieldtypes = ["uint8_t", "uint8_t", "uint8_t", "uint8_t", "float", "float", "float", "float", "float", "float", "float", "float", "float", "float", "float", "uint8_t", "uint8_t", "float"]
-    fielddisplays_by_name: Dict[str, str] = {"cal_mask": "bitmask"}
+    fielddisplays_by_name: Dict[str, str] = {}
     fieldenums_by_name: Dict[str, str] = {"cal_status": "MAG_CAL_STATUS", "old_orientation": "MAV_SENSOR_ORIENTATION", "new_orientation": "MAV_SENSOR_ORIENTATION"}
     fieldunits_by_name: Dict[str, str] = {"fitness": "mgauss"}
     native_format = bytearray(b"<ffffffffffBBBBfBBf")
@@ -12390,7 +12626,7 @@ class MAVLink_high_latency_message(MAVLink_message):
     fieldnames = ["base_mode", "custom_mode", "landed_state", "roll", "pitch", "heading", "throttle", "heading_sp", "latitude", "longitude", "altitude_amsl", "altitude_sp", "airspeed", "airspeed_sp", "groundspeed", "climb_rate", "gps_nsat", "gps_fix_type", "battery_remaining", "temperature", "temperature_air", "failsafe", "wp_num", "wp_distance"]
     ordered_fieldnames = ["custom_mode", "latitude", "longitude", "roll", "pitch", "heading", "heading_sp", "altitude_amsl", "altitude_sp", "wp_distance", "base_mode", "landed_state", "throttle", "airspeed", "airspeed_sp", "groundspeed", "climb_rate", "gps_nsat", "gps_fix_type", "battery_remaining", "temperature", "temperature_air", "failsafe", "wp_num"]
     fieldtypes = ["uint8_t", "uint32_t", "uint8_t", "int16_t", "int16_t", "uint16_t", "int8_t", "int16_t", "int32_t", "int32_t", "int16_t", "int16_t", "uint8_t", "uint8_t", "uint8_t", "int8_t", "uint8_t", "uint8_t", "uint8_t", "int8_t", "int8_t", "uint8_t", "uint8_t", "uint16_t"]
-    fielddisplays_by_name: Dict[str, str] = {"base_mode": "bitmask", "custom_mode": "bitmask"}
+    fielddisplays_by_name: Dict[str, str] = {"base_mode": "bitmask"}
     fieldenums_by_name: Dict[str, str] = {"base_mode": "MAV_MODE_FLAG", "landed_state": "MAV_LANDED_STATE", "gps_fix_type": "GPS_FIX_TYPE"}
     fieldunits_by_name: Dict[str, str] = {"roll": "cdeg", "pitch": "cdeg", "heading": "cdeg", "throttle": "%", "heading_sp": "cdeg", "latitude": "degE7", "longitude": "degE7", "altitude_amsl": "m", "altitude_sp": "m", "airspeed": "m/s", "airspeed_sp": "m/s", "groundspeed": "m/s", "climb_rate": "m/s", "battery_remaining": "%", "temperature": "degC", "temperature_air": "degC", "wp_distance": "m"}
     native_format = bytearray(b"<IiihhHhhhHBBbBBBbBBBbbBB")
@@ -12452,7 +12688,7 @@ class MAVLink_high_latency2_message(MAVLink_message):
     fieldnames = ["timestamp", "type", "autopilot", "custom_mode", "latitude", "longitude", "altitude", "target_altitude", "heading", "target_heading", "target_distance", "throttle", "airspeed", "airspeed_sp", "groundspeed", "windspeed", "wind_heading", "eph", "epv", "temperature_air", "climb_rate", "battery", "wp_num", "failure_flags", "custom0", "custom1", "custom2"]
     ordered_fieldnames = ["timestamp", "latitude", "longitude", "custom_mode", "altitude", "target_altitude", "target_distance", "wp_num", "failure_flags", "type", "autopilot", "heading", "target_heading", "throttle", "airspeed", "airspeed_sp", "groundspeed", "windspeed", "wind_heading", "eph", "epv", "temperature_air", "climb_rate", "battery", "custom0", "custom1", "custom2"]
     fieldtypes = ["uint32_t", "uint8_t", "uint8_t", "uint16_t", "int32_t", "int32_t", "int16_t", "int16_t", "uint8_t", "uint8_t", "uint16_t", "uint8_t", "uint8_t", "uint8_t", "uint8_t", "uint8_t", "uint8_t", "uint8_t", "uint8_t", "int8_t", "int8_t", "int8_t", "uint16_t", "uint16_t", "int8_t", "int8_t", "int8_t"]
-    fielddisplays_by_name: Dict[str, str] = {"custom_mode": "bitmask", "failure_flags": "bitmask"}
+    fielddisplays_by_name: Dict[str, str] = {"failure_flags": "bitmask"}
     fieldenums_by_name: Dict[str, str] = {"type": "MAV_TYPE", "autopilot": "MAV_AUTOPILOT", "failure_flags": "HL_FAILURE_FLAG"}
     fieldunits_by_name: Dict[str, str] = {"timestamp": "ms", "latitude": "degE7", "longitude": "degE7", "altitude": "m", "target_altitude": "m", "heading": "deg/2", "target_heading": "deg/2", "target_distance": "dam", "throttle": "%", "airspeed": "m/s*5", "airspeed_sp": "m/s*5", "groundspeed": "m/s*5", "windspeed": "m/s*5", "wind_heading": "deg/2", "eph": "dm", "epv": "dm", "temperature_air": "degC", "climb_rate": "dm/s", "battery": "%"}
     native_format = bytearray(b"<IiiHhhHHHBBBBBBBBBBBBbbbbbb")
@@ -12552,18 +12788,20 @@ setattr(MAVLink_vibration_message, "name", mavlink_msg_deprecated_name_property(
 
 class MAVLink_home_position_message(MAVLink_message):
     """
-    This message can be requested by sending the
-    MAV_CMD_GET_HOME_POSITION command. The position the system will
-    return to and land on. The position is set automatically by the
-    system during the takeoff in case it was not explicitly set by the
-    operator before or after. The global and local positions encode
-    the position in the respective coordinate frames, while the q
-    parameter encodes the orientation of the surface. Under normal
-    conditions it describes the heading and terrain slope, which can
-    be used by the aircraft to adjust the approach. The approach 3D
-    vector describes the point to which the system should fly in
-    normal flight mode and then perform a landing sequence along the
-    vector.
+    Contains the home position.         The home position is the
+    default position that the system will return to and land on.
+    The position must be set automatically by the system during the
+    takeoff, and may also be explicitly set using MAV_CMD_DO_SET_HOME.
+    The global and local positions encode the position in the
+    respective coordinate frames, while the q parameter encodes the
+    orientation of the surface.         Under normal conditions it
+    describes the heading and terrain slope, which can be used by the
+    aircraft to adjust the approach.         The approach 3D vector
+    describes the point to which the system should fly in normal
+    flight mode and then perform a landing sequence along the vector.
+    Note: this message can be requested by sending the
+    MAV_CMD_REQUEST_MESSAGE with param1=242 (or the deprecated
+    MAV_CMD_GET_HOME_POSITION command).
     """
 
     id = MAVLINK_MSG_ID_HOME_POSITION
@@ -13203,7 +13441,7 @@ class MAVLink_button_change_message(MAVLink_message):
     fieldnames = ["time_boot_ms", "last_change_ms", "state"]
     ordered_fieldnames = ["time_boot_ms", "last_change_ms", "state"]
     fieldtypes = ["uint32_t", "uint32_t", "uint8_t"]
-    fielddisplays_by_name: Dict[str, str] = {"state": "bitmask"}
+    fielddisplays_by_name: Dict[str, str] = {}
     fieldenums_by_name: Dict[str, str] = {}
     fieldunits_by_name: Dict[str, str] = {"time_boot_ms": "ms", "last_change_ms": "ms"}
     native_format = bytearray(b"<IIB")
@@ -14167,8 +14405,8 @@ class MAVLink_gimbal_manager_set_attitude_message(MAVLink_message):
     array_lengths = [0, 4, 0, 0, 0, 0, 0, 0]
     crc_extra = 123
     unpacker = struct.Struct("<I4ffffBBB")
-    instance_field = "gimbal_device_id"
-    instance_offset = 34
+    instance_field = None
+    instance_offset = -1
 
     def __init__(self, target_system: int, target_component: int, flags: int, gimbal_device_id: int, q: Sequence[float], angular_velocity_x: float, angular_velocity_y: float, angular_velocity_z: float):
         MAVLink_message.__init__(self, MAVLink_gimbal_manager_set_attitude_message.id, MAVLink_gimbal_manager_set_attitude_message.msgname)
@@ -14204,22 +14442,22 @@ class MAVLink_gimbal_device_information_message(MAVLink_message):
 
     id = MAVLINK_MSG_ID_GIMBAL_DEVICE_INFORMATION
     msgname = "GIMBAL_DEVICE_INFORMATION"
-    fieldnames = ["time_boot_ms", "vendor_name", "model_name", "custom_name", "firmware_version", "hardware_version", "uid", "cap_flags", "custom_cap_flags", "roll_min", "roll_max", "pitch_min", "pitch_max", "yaw_min", "yaw_max", "gimbal_device_id", "cap_flags2"]
-    ordered_fieldnames = ["uid", "time_boot_ms", "firmware_version", "hardware_version", "roll_min", "roll_max", "pitch_min", "pitch_max", "yaw_min", "yaw_max", "cap_flags", "custom_cap_flags", "vendor_name", "model_name", "custom_name", "gimbal_device_id", "cap_flags2"]
-    fieldtypes = ["uint32_t", "char", "char", "char", "uint32_t", "uint32_t", "uint64_t", "uint16_t", "uint16_t", "float", "float", "float", "float", "float", "float", "uint8_t", "uint32_t"]
-    fielddisplays_by_name: Dict[str, str] = {"cap_flags": "bitmask", "cap_flags2": "bitmask"}
-    fieldenums_by_name: Dict[str, str] = {"cap_flags": "GIMBAL_DEVICE_CAP_FLAGS", "cap_flags2": "GIMBAL_DEVICE_CAP_FLAGS"}
+    fieldnames = ["time_boot_ms", "vendor_name", "model_name", "custom_name", "firmware_version", "hardware_version", "uid", "cap_flags", "custom_cap_flags", "roll_min", "roll_max", "pitch_min", "pitch_max", "yaw_min", "yaw_max", "gimbal_device_id"]
+    ordered_fieldnames = ["uid", "time_boot_ms", "firmware_version", "hardware_version", "roll_min", "roll_max", "pitch_min", "pitch_max", "yaw_min", "yaw_max", "cap_flags", "custom_cap_flags", "vendor_name", "model_name", "custom_name", "gimbal_device_id"]
+    fieldtypes = ["uint32_t", "char", "char", "char", "uint32_t", "uint32_t", "uint64_t", "uint16_t", "uint16_t", "float", "float", "float", "float", "float", "float", "uint8_t"]
+    fielddisplays_by_name: Dict[str, str] = {"cap_flags": "bitmask"}
+    fieldenums_by_name: Dict[str, str] = {"cap_flags": "GIMBAL_DEVICE_CAP_FLAGS"}
     fieldunits_by_name: Dict[str, str] = {"time_boot_ms": "ms", "roll_min": "rad", "roll_max": "rad", "pitch_min": "rad", "pitch_max": "rad", "yaw_min": "rad", "yaw_max": "rad"}
-    native_format = bytearray(b"<QIIIffffffHHcccBI")
-    orders = [1, 12, 13, 14, 2, 3, 0, 10, 11, 4, 5, 6, 7, 8, 9, 15, 16]
-    lengths = [1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1]
-    array_lengths = [0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 32, 32, 32, 0, 0]
+    native_format = bytearray(b"<QIIIffffffHHcccB")
+    orders = [1, 12, 13, 14, 2, 3, 0, 10, 11, 4, 5, 6, 7, 8, 9, 15]
+    lengths = [1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1]
+    array_lengths = [0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 32, 32, 32, 0]
     crc_extra = 74
-    unpacker = struct.Struct("<QIIIffffffHH32s32s32sBI")
+    unpacker = struct.Struct("<QIIIffffffHH32s32s32sB")
     instance_field = None
     instance_offset = -1
 
-    def __init__(self, time_boot_ms: int, vendor_name: bytes, model_name: bytes, custom_name: bytes, firmware_version: int, hardware_version: int, uid: int, cap_flags: int, custom_cap_flags: int, roll_min: float, roll_max: float, pitch_min: float, pitch_max: float, yaw_min: float, yaw_max: float, gimbal_device_id: int = 0, cap_flags2: int = 0):
+    def __init__(self, time_boot_ms: int, vendor_name: bytes, model_name: bytes, custom_name: bytes, firmware_version: int, hardware_version: int, uid: int, cap_flags: int, custom_cap_flags: int, roll_min: float, roll_max: float, pitch_min: float, pitch_max: float, yaw_min: float, yaw_max: float, gimbal_device_id: int = 0):
         MAVLink_message.__init__(self, MAVLink_gimbal_device_information_message.id, MAVLink_gimbal_device_information_message.msgname)
         self._fieldnames = MAVLink_gimbal_device_information_message.fieldnames
         self._instance_field = MAVLink_gimbal_device_information_message.instance_field
@@ -14243,10 +14481,9 @@ class MAVLink_gimbal_device_information_message(MAVLink_message):
         self.yaw_min = yaw_min
         self.yaw_max = yaw_max
         self.gimbal_device_id = gimbal_device_id
-        self.cap_flags2 = cap_flags2
 
     def pack(self, mav: "MAVLink", force_mavlink1: bool = False) -> bytes:
-        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.uid, self.time_boot_ms, self.firmware_version, self.hardware_version, self.roll_min, self.roll_max, self.pitch_min, self.pitch_max, self.yaw_min, self.yaw_max, self.cap_flags, self.custom_cap_flags, self._vendor_name_raw, self._model_name_raw, self._custom_name_raw, self.gimbal_device_id, self.cap_flags2), force_mavlink1=force_mavlink1)
+        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.uid, self.time_boot_ms, self.firmware_version, self.hardware_version, self.roll_min, self.roll_max, self.pitch_min, self.pitch_max, self.yaw_min, self.yaw_max, self.cap_flags, self.custom_cap_flags, self._vendor_name_raw, self._model_name_raw, self._custom_name_raw, self.gimbal_device_id), force_mavlink1=force_mavlink1)
 
 
 # Define name on the class for backwards compatibility (it is now msgname).
@@ -14469,8 +14706,8 @@ class MAVLink_gimbal_manager_set_pitchyaw_message(MAVLink_message):
     array_lengths = [0, 0, 0, 0, 0, 0, 0, 0]
     crc_extra = 1
     unpacker = struct.Struct("<IffffBBB")
-    instance_field = "gimbal_device_id"
-    instance_offset = 22
+    instance_field = None
+    instance_offset = -1
 
     def __init__(self, target_system: int, target_component: int, flags: int, gimbal_device_id: int, pitch: float, yaw: float, pitch_rate: float, yaw_rate: float):
         MAVLink_message.__init__(self, MAVLink_gimbal_manager_set_pitchyaw_message.id, MAVLink_gimbal_manager_set_pitchyaw_message.msgname)
@@ -14519,8 +14756,8 @@ class MAVLink_gimbal_manager_set_manual_control_message(MAVLink_message):
     array_lengths = [0, 0, 0, 0, 0, 0, 0, 0]
     crc_extra = 20
     unpacker = struct.Struct("<IffffBBB")
-    instance_field = "gimbal_device_id"
-    instance_offset = 22
+    instance_field = None
+    instance_offset = -1
 
     def __init__(self, target_system: int, target_component: int, flags: int, gimbal_device_id: int, pitch: float, yaw: float, pitch_rate: float, yaw_rate: float):
         MAVLink_message.__init__(self, MAVLink_gimbal_manager_set_manual_control_message.id, MAVLink_gimbal_manager_set_manual_control_message.msgname)
@@ -14543,6 +14780,98 @@ class MAVLink_gimbal_manager_set_manual_control_message(MAVLink_message):
 # Define name on the class for backwards compatibility (it is now msgname).
 # Done with setattr to hide the class variable from mypy.
 setattr(MAVLink_gimbal_manager_set_manual_control_message, "name", mavlink_msg_deprecated_name_property())
+
+
+class MAVLink_esc_info_message(MAVLink_message):
+    """
+    ESC information for lower rate streaming. Recommended streaming
+    rate 1Hz. See ESC_STATUS for higher-rate ESC data.
+    """
+
+    id = MAVLINK_MSG_ID_ESC_INFO
+    msgname = "ESC_INFO"
+    fieldnames = ["index", "time_usec", "counter", "count", "connection_type", "info", "failure_flags", "error_count", "temperature"]
+    ordered_fieldnames = ["time_usec", "error_count", "counter", "failure_flags", "temperature", "index", "count", "connection_type", "info"]
+    fieldtypes = ["uint8_t", "uint64_t", "uint16_t", "uint8_t", "uint8_t", "uint8_t", "uint16_t", "uint32_t", "int16_t"]
+    fielddisplays_by_name: Dict[str, str] = {"failure_flags": "bitmask"}
+    fieldenums_by_name: Dict[str, str] = {"connection_type": "ESC_CONNECTION_TYPE", "failure_flags": "ESC_FAILURE_FLAGS"}
+    fieldunits_by_name: Dict[str, str] = {"time_usec": "us", "temperature": "cdegC"}
+    native_format = bytearray(b"<QIHHhBBBB")
+    orders = [5, 0, 2, 6, 7, 8, 3, 1, 4]
+    lengths = [1, 4, 1, 4, 4, 1, 1, 1, 1]
+    array_lengths = [0, 4, 0, 4, 4, 0, 0, 0, 0]
+    crc_extra = 251
+    unpacker = struct.Struct("<Q4IH4H4hBBBB")
+    instance_field = "index"
+    instance_offset = 42
+
+    def __init__(self, index: int, time_usec: int, counter: int, count: int, connection_type: int, info: int, failure_flags: Sequence[int], error_count: Sequence[int], temperature: Sequence[int]):
+        MAVLink_message.__init__(self, MAVLink_esc_info_message.id, MAVLink_esc_info_message.msgname)
+        self._fieldnames = MAVLink_esc_info_message.fieldnames
+        self._instance_field = MAVLink_esc_info_message.instance_field
+        self._instance_offset = MAVLink_esc_info_message.instance_offset
+        self.index = index
+        self.time_usec = time_usec
+        self.counter = counter
+        self.count = count
+        self.connection_type = connection_type
+        self.info = info
+        self.failure_flags = failure_flags
+        self.error_count = error_count
+        self.temperature = temperature
+
+    def pack(self, mav: "MAVLink", force_mavlink1: bool = False) -> bytes:
+        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.time_usec, self.error_count[0], self.error_count[1], self.error_count[2], self.error_count[3], self.counter, self.failure_flags[0], self.failure_flags[1], self.failure_flags[2], self.failure_flags[3], self.temperature[0], self.temperature[1], self.temperature[2], self.temperature[3], self.index, self.count, self.connection_type, self.info), force_mavlink1=force_mavlink1)
+
+
+# Define name on the class for backwards compatibility (it is now msgname).
+# Done with setattr to hide the class variable from mypy.
+setattr(MAVLink_esc_info_message, "name", mavlink_msg_deprecated_name_property())
+
+
+class MAVLink_esc_status_message(MAVLink_message):
+    """
+    ESC information for higher rate streaming. Recommended streaming
+    rate is ~10 Hz. Information that changes more slowly is sent in
+    ESC_INFO. It should typically only be streamed on high-bandwidth
+    links (i.e. to a companion computer).
+    """
+
+    id = MAVLINK_MSG_ID_ESC_STATUS
+    msgname = "ESC_STATUS"
+    fieldnames = ["index", "time_usec", "rpm", "voltage", "current"]
+    ordered_fieldnames = ["time_usec", "rpm", "voltage", "current", "index"]
+    fieldtypes = ["uint8_t", "uint64_t", "int32_t", "float", "float"]
+    fielddisplays_by_name: Dict[str, str] = {}
+    fieldenums_by_name: Dict[str, str] = {}
+    fieldunits_by_name: Dict[str, str] = {"time_usec": "us", "rpm": "rpm", "voltage": "V", "current": "A"}
+    native_format = bytearray(b"<QiffB")
+    orders = [4, 0, 1, 2, 3]
+    lengths = [1, 4, 4, 4, 1]
+    array_lengths = [0, 4, 4, 4, 0]
+    crc_extra = 10
+    unpacker = struct.Struct("<Q4i4f4fB")
+    instance_field = "index"
+    instance_offset = 56
+
+    def __init__(self, index: int, time_usec: int, rpm: Sequence[int], voltage: Sequence[float], current: Sequence[float]):
+        MAVLink_message.__init__(self, MAVLink_esc_status_message.id, MAVLink_esc_status_message.msgname)
+        self._fieldnames = MAVLink_esc_status_message.fieldnames
+        self._instance_field = MAVLink_esc_status_message.instance_field
+        self._instance_offset = MAVLink_esc_status_message.instance_offset
+        self.index = index
+        self.time_usec = time_usec
+        self.rpm = rpm
+        self.voltage = voltage
+        self.current = current
+
+    def pack(self, mav: "MAVLink", force_mavlink1: bool = False) -> bytes:
+        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.time_usec, self.rpm[0], self.rpm[1], self.rpm[2], self.rpm[3], self.voltage[0], self.voltage[1], self.voltage[2], self.voltage[3], self.current[0], self.current[1], self.current[2], self.current[3], self.index), force_mavlink1=force_mavlink1)
+
+
+# Define name on the class for backwards compatibility (it is now msgname).
+# Done with setattr to hide the class variable from mypy.
+setattr(MAVLink_esc_status_message, "name", mavlink_msg_deprecated_name_property())
 
 
 class MAVLink_airspeed_message(MAVLink_message):
@@ -14647,22 +14976,22 @@ class MAVLink_wifi_config_ap_message(MAVLink_message):
 
     id = MAVLINK_MSG_ID_WIFI_CONFIG_AP
     msgname = "WIFI_CONFIG_AP"
-    fieldnames = ["ssid", "password"]
-    ordered_fieldnames = ["ssid", "password"]
-    fieldtypes = ["char", "char"]
+    fieldnames = ["ssid", "password", "mode", "response"]
+    ordered_fieldnames = ["ssid", "password", "mode", "response"]
+    fieldtypes = ["char", "char", "int8_t", "int8_t"]
     fielddisplays_by_name: Dict[str, str] = {}
-    fieldenums_by_name: Dict[str, str] = {}
+    fieldenums_by_name: Dict[str, str] = {"mode": "WIFI_CONFIG_AP_MODE", "response": "WIFI_CONFIG_AP_RESPONSE"}
     fieldunits_by_name: Dict[str, str] = {}
-    native_format = bytearray(b"<cc")
-    orders = [0, 1]
-    lengths = [1, 1]
-    array_lengths = [32, 64]
+    native_format = bytearray(b"<ccbb")
+    orders = [0, 1, 2, 3]
+    lengths = [1, 1, 1, 1]
+    array_lengths = [32, 64, 0, 0]
     crc_extra = 19
-    unpacker = struct.Struct("<32s64s")
+    unpacker = struct.Struct("<32s64sbb")
     instance_field = None
     instance_offset = -1
 
-    def __init__(self, ssid: bytes, password: bytes):
+    def __init__(self, ssid: bytes, password: bytes, mode: int = 0, response: int = 0):
         MAVLink_message.__init__(self, MAVLink_wifi_config_ap_message.id, MAVLink_wifi_config_ap_message.msgname)
         self._fieldnames = MAVLink_wifi_config_ap_message.fieldnames
         self._instance_field = MAVLink_wifi_config_ap_message.instance_field
@@ -14671,14 +15000,64 @@ class MAVLink_wifi_config_ap_message(MAVLink_message):
         self.ssid = ssid.split(b"\x00", 1)[0].decode("ascii", errors="replace")
         self._password_raw = password
         self.password = password.split(b"\x00", 1)[0].decode("ascii", errors="replace")
+        self.mode = mode
+        self.response = response
 
     def pack(self, mav: "MAVLink", force_mavlink1: bool = False) -> bytes:
-        return self._pack(mav, self.crc_extra, self.unpacker.pack(self._ssid_raw, self._password_raw), force_mavlink1=force_mavlink1)
+        return self._pack(mav, self.crc_extra, self.unpacker.pack(self._ssid_raw, self._password_raw, self.mode, self.response), force_mavlink1=force_mavlink1)
 
 
 # Define name on the class for backwards compatibility (it is now msgname).
 # Done with setattr to hide the class variable from mypy.
 setattr(MAVLink_wifi_config_ap_message, "name", mavlink_msg_deprecated_name_property())
+
+
+class MAVLink_protocol_version_message(MAVLink_message):
+    """
+    Version and capability of protocol version. This message can be
+    requested with MAV_CMD_REQUEST_MESSAGE and is used as part of the
+    handshaking to establish which MAVLink version should be used on
+    the network. Every node should respond to a request for
+    PROTOCOL_VERSION to enable the handshaking. Library implementers
+    should consider adding this into the default decoding state
+    machine to allow the protocol core to respond directly.
+    """
+
+    id = MAVLINK_MSG_ID_PROTOCOL_VERSION
+    msgname = "PROTOCOL_VERSION"
+    fieldnames = ["version", "min_version", "max_version", "spec_version_hash", "library_version_hash"]
+    ordered_fieldnames = ["version", "min_version", "max_version", "spec_version_hash", "library_version_hash"]
+    fieldtypes = ["uint16_t", "uint16_t", "uint16_t", "uint8_t", "uint8_t"]
+    fielddisplays_by_name: Dict[str, str] = {}
+    fieldenums_by_name: Dict[str, str] = {}
+    fieldunits_by_name: Dict[str, str] = {}
+    native_format = bytearray(b"<HHHBB")
+    orders = [0, 1, 2, 3, 4]
+    lengths = [1, 1, 1, 8, 8]
+    array_lengths = [0, 0, 0, 8, 8]
+    crc_extra = 217
+    unpacker = struct.Struct("<HHH8B8B")
+    instance_field = None
+    instance_offset = -1
+
+    def __init__(self, version: int, min_version: int, max_version: int, spec_version_hash: Sequence[int], library_version_hash: Sequence[int]):
+        MAVLink_message.__init__(self, MAVLink_protocol_version_message.id, MAVLink_protocol_version_message.msgname)
+        self._fieldnames = MAVLink_protocol_version_message.fieldnames
+        self._instance_field = MAVLink_protocol_version_message.instance_field
+        self._instance_offset = MAVLink_protocol_version_message.instance_offset
+        self.version = version
+        self.min_version = min_version
+        self.max_version = max_version
+        self.spec_version_hash = spec_version_hash
+        self.library_version_hash = library_version_hash
+
+    def pack(self, mav: "MAVLink", force_mavlink1: bool = False) -> bytes:
+        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.version, self.min_version, self.max_version, self.spec_version_hash[0], self.spec_version_hash[1], self.spec_version_hash[2], self.spec_version_hash[3], self.spec_version_hash[4], self.spec_version_hash[5], self.spec_version_hash[6], self.spec_version_hash[7], self.library_version_hash[0], self.library_version_hash[1], self.library_version_hash[2], self.library_version_hash[3], self.library_version_hash[4], self.library_version_hash[5], self.library_version_hash[6], self.library_version_hash[7]), force_mavlink1=force_mavlink1)
+
+
+# Define name on the class for backwards compatibility (it is now msgname).
+# Done with setattr to hide the class variable from mypy.
+setattr(MAVLink_protocol_version_message, "name", mavlink_msg_deprecated_name_property())
 
 
 class MAVLink_ais_vessel_message(MAVLink_message):
@@ -15262,6 +15641,50 @@ class MAVLink_trajectory_representation_bezier_message(MAVLink_message):
 setattr(MAVLink_trajectory_representation_bezier_message, "name", mavlink_msg_deprecated_name_property())
 
 
+class MAVLink_cellular_status_message(MAVLink_message):
+    """
+    Report current used cellular network status
+    """
+
+    id = MAVLINK_MSG_ID_CELLULAR_STATUS
+    msgname = "CELLULAR_STATUS"
+    fieldnames = ["status", "failure_reason", "type", "quality", "mcc", "mnc", "lac"]
+    ordered_fieldnames = ["mcc", "mnc", "lac", "status", "failure_reason", "type", "quality"]
+    fieldtypes = ["uint8_t", "uint8_t", "uint8_t", "uint8_t", "uint16_t", "uint16_t", "uint16_t"]
+    fielddisplays_by_name: Dict[str, str] = {}
+    fieldenums_by_name: Dict[str, str] = {"status": "CELLULAR_STATUS_FLAG", "failure_reason": "CELLULAR_NETWORK_FAILED_REASON", "type": "CELLULAR_NETWORK_RADIO_TYPE"}
+    fieldunits_by_name: Dict[str, str] = {}
+    native_format = bytearray(b"<HHHBBBB")
+    orders = [3, 4, 5, 6, 0, 1, 2]
+    lengths = [1, 1, 1, 1, 1, 1, 1]
+    array_lengths = [0, 0, 0, 0, 0, 0, 0]
+    crc_extra = 72
+    unpacker = struct.Struct("<HHHBBBB")
+    instance_field = None
+    instance_offset = -1
+
+    def __init__(self, status: int, failure_reason: int, type: int, quality: int, mcc: int, mnc: int, lac: int):
+        MAVLink_message.__init__(self, MAVLink_cellular_status_message.id, MAVLink_cellular_status_message.msgname)
+        self._fieldnames = MAVLink_cellular_status_message.fieldnames
+        self._instance_field = MAVLink_cellular_status_message.instance_field
+        self._instance_offset = MAVLink_cellular_status_message.instance_offset
+        self.status = status
+        self.failure_reason = failure_reason
+        self.type = type
+        self.quality = quality
+        self.mcc = mcc
+        self.mnc = mnc
+        self.lac = lac
+
+    def pack(self, mav: "MAVLink", force_mavlink1: bool = False) -> bytes:
+        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.mcc, self.mnc, self.lac, self.status, self.failure_reason, self.type, self.quality), force_mavlink1=force_mavlink1)
+
+
+# Define name on the class for backwards compatibility (it is now msgname).
+# Done with setattr to hide the class variable from mypy.
+setattr(MAVLink_cellular_status_message, "name", mavlink_msg_deprecated_name_property())
+
+
 class MAVLink_isbd_link_status_message(MAVLink_message):
     """
     Status of the Iridium SBD link.
@@ -15305,6 +15728,57 @@ class MAVLink_isbd_link_status_message(MAVLink_message):
 # Define name on the class for backwards compatibility (it is now msgname).
 # Done with setattr to hide the class variable from mypy.
 setattr(MAVLink_isbd_link_status_message, "name", mavlink_msg_deprecated_name_property())
+
+
+class MAVLink_cellular_config_message(MAVLink_message):
+    """
+    Configure cellular modems.         This message is re-emitted as
+    an acknowledgement by the modem.         The message may also be
+    explicitly requested using MAV_CMD_REQUEST_MESSAGE.
+    """
+
+    id = MAVLINK_MSG_ID_CELLULAR_CONFIG
+    msgname = "CELLULAR_CONFIG"
+    fieldnames = ["enable_lte", "enable_pin", "pin", "new_pin", "apn", "puk", "roaming", "response"]
+    ordered_fieldnames = ["enable_lte", "enable_pin", "pin", "new_pin", "apn", "puk", "roaming", "response"]
+    fieldtypes = ["uint8_t", "uint8_t", "char", "char", "char", "char", "uint8_t", "uint8_t"]
+    fielddisplays_by_name: Dict[str, str] = {}
+    fieldenums_by_name: Dict[str, str] = {"response": "CELLULAR_CONFIG_RESPONSE"}
+    fieldunits_by_name: Dict[str, str] = {}
+    native_format = bytearray(b"<BBccccBB")
+    orders = [0, 1, 2, 3, 4, 5, 6, 7]
+    lengths = [1, 1, 1, 1, 1, 1, 1, 1]
+    array_lengths = [0, 0, 16, 16, 32, 16, 0, 0]
+    crc_extra = 245
+    unpacker = struct.Struct("<BB16s16s32s16sBB")
+    instance_field = None
+    instance_offset = -1
+
+    def __init__(self, enable_lte: int, enable_pin: int, pin: bytes, new_pin: bytes, apn: bytes, puk: bytes, roaming: int, response: int):
+        MAVLink_message.__init__(self, MAVLink_cellular_config_message.id, MAVLink_cellular_config_message.msgname)
+        self._fieldnames = MAVLink_cellular_config_message.fieldnames
+        self._instance_field = MAVLink_cellular_config_message.instance_field
+        self._instance_offset = MAVLink_cellular_config_message.instance_offset
+        self.enable_lte = enable_lte
+        self.enable_pin = enable_pin
+        self._pin_raw = pin
+        self.pin = pin.split(b"\x00", 1)[0].decode("ascii", errors="replace")
+        self._new_pin_raw = new_pin
+        self.new_pin = new_pin.split(b"\x00", 1)[0].decode("ascii", errors="replace")
+        self._apn_raw = apn
+        self.apn = apn.split(b"\x00", 1)[0].decode("ascii", errors="replace")
+        self._puk_raw = puk
+        self.puk = puk.split(b"\x00", 1)[0].decode("ascii", errors="replace")
+        self.roaming = roaming
+        self.response = response
+
+    def pack(self, mav: "MAVLink", force_mavlink1: bool = False) -> bytes:
+        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.enable_lte, self.enable_pin, self._pin_raw, self._new_pin_raw, self._apn_raw, self._puk_raw, self.roaming, self.response), force_mavlink1=force_mavlink1)
+
+
+# Define name on the class for backwards compatibility (it is now msgname).
+# Done with setattr to hide the class variable from mypy.
+setattr(MAVLink_cellular_config_message, "name", mavlink_msg_deprecated_name_property())
 
 
 class MAVLink_raw_rpm_message(MAVLink_message):
@@ -15539,7 +16013,7 @@ class MAVLink_smart_battery_info_message(MAVLink_message):
     """
     Smart Battery information (static/infrequent update). Use for
     updates from: smart battery to flight stack, flight stack to GCS.
-    Use BATTERY_STATUS for smart battery frequent updates.
+    Use BATTERY_STATUS for the frequent battery updates.
     """
 
     id = MAVLINK_MSG_ID_SMART_BATTERY_INFO
@@ -15592,6 +16066,178 @@ class MAVLink_smart_battery_info_message(MAVLink_message):
 # Define name on the class for backwards compatibility (it is now msgname).
 # Done with setattr to hide the class variable from mypy.
 setattr(MAVLink_smart_battery_info_message, "name", mavlink_msg_deprecated_name_property())
+
+
+class MAVLink_figure_eight_execution_status_message(MAVLink_message):
+    """
+    Vehicle status report that is sent out while figure eight
+    execution is in progress (see MAV_CMD_DO_FIGURE_EIGHT).
+    This may typically send at low rates: of the order of 2Hz.
+    """
+
+    id = MAVLINK_MSG_ID_FIGURE_EIGHT_EXECUTION_STATUS
+    msgname = "FIGURE_EIGHT_EXECUTION_STATUS"
+    fieldnames = ["time_usec", "major_radius", "minor_radius", "orientation", "frame", "x", "y", "z"]
+    ordered_fieldnames = ["time_usec", "major_radius", "minor_radius", "orientation", "x", "y", "z", "frame"]
+    fieldtypes = ["uint64_t", "float", "float", "float", "uint8_t", "int32_t", "int32_t", "float"]
+    fielddisplays_by_name: Dict[str, str] = {}
+    fieldenums_by_name: Dict[str, str] = {"frame": "MAV_FRAME"}
+    fieldunits_by_name: Dict[str, str] = {"time_usec": "us", "major_radius": "m", "minor_radius": "m", "orientation": "rad", "z": "m"}
+    native_format = bytearray(b"<QfffiifB")
+    orders = [0, 1, 2, 3, 7, 4, 5, 6]
+    lengths = [1, 1, 1, 1, 1, 1, 1, 1]
+    array_lengths = [0, 0, 0, 0, 0, 0, 0, 0]
+    crc_extra = 93
+    unpacker = struct.Struct("<QfffiifB")
+    instance_field = None
+    instance_offset = -1
+
+    def __init__(self, time_usec: int, major_radius: float, minor_radius: float, orientation: float, frame: int, x: int, y: int, z: float):
+        MAVLink_message.__init__(self, MAVLink_figure_eight_execution_status_message.id, MAVLink_figure_eight_execution_status_message.msgname)
+        self._fieldnames = MAVLink_figure_eight_execution_status_message.fieldnames
+        self._instance_field = MAVLink_figure_eight_execution_status_message.instance_field
+        self._instance_offset = MAVLink_figure_eight_execution_status_message.instance_offset
+        self.time_usec = time_usec
+        self.major_radius = major_radius
+        self.minor_radius = minor_radius
+        self.orientation = orientation
+        self.frame = frame
+        self.x = x
+        self.y = y
+        self.z = z
+
+    def pack(self, mav: "MAVLink", force_mavlink1: bool = False) -> bytes:
+        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.time_usec, self.major_radius, self.minor_radius, self.orientation, self.x, self.y, self.z, self.frame), force_mavlink1=force_mavlink1)
+
+
+# Define name on the class for backwards compatibility (it is now msgname).
+# Done with setattr to hide the class variable from mypy.
+setattr(MAVLink_figure_eight_execution_status_message, "name", mavlink_msg_deprecated_name_property())
+
+
+class MAVLink_fuel_status_message(MAVLink_message):
+    """
+    Fuel status.         This message provides "generic" fuel level
+    information for  in a GCS and for triggering failsafes in an
+    autopilot.         The fuel type and associated units for fields
+    in this message are defined in the enum MAV_FUEL_TYPE.
+    The reported `consumed_fuel` and `remaining_fuel` must only be
+    supplied if measured: they must not be inferred from the
+    `maximum_fuel` and the other value.         A recipient can assume
+    that if these fields are supplied they are accurate.         If
+    not provided, the recipient can infer `remaining_fuel` from
+    `maximum_fuel` and `consumed_fuel` on the assumption that the fuel
+    was initially at its maximum (this is what battery monitors
+    assume).         Note however that this is an assumption, and the
+    UI should prompt the user appropriately (i.e. notify user that
+    they should fill the tank before boot).          This kind of
+    information may also be sent in fuel-specific messages such as
+    BATTERY_STATUS_V2.         If both messages are sent for the same
+    fuel system, the ids and corresponding information must match.
+    This should be streamed (nominally at 0.1 Hz).
+    """
+
+    id = MAVLINK_MSG_ID_FUEL_STATUS
+    msgname = "FUEL_STATUS"
+    fieldnames = ["id", "maximum_fuel", "consumed_fuel", "remaining_fuel", "percent_remaining", "flow_rate", "temperature", "fuel_type"]
+    ordered_fieldnames = ["maximum_fuel", "consumed_fuel", "remaining_fuel", "flow_rate", "temperature", "fuel_type", "id", "percent_remaining"]
+    fieldtypes = ["uint8_t", "float", "float", "float", "uint8_t", "float", "float", "uint32_t"]
+    fielddisplays_by_name: Dict[str, str] = {}
+    fieldenums_by_name: Dict[str, str] = {"fuel_type": "MAV_FUEL_TYPE"}
+    fieldunits_by_name: Dict[str, str] = {"percent_remaining": "%", "temperature": "K"}
+    native_format = bytearray(b"<fffffIBB")
+    orders = [6, 0, 1, 2, 7, 3, 4, 5]
+    lengths = [1, 1, 1, 1, 1, 1, 1, 1]
+    array_lengths = [0, 0, 0, 0, 0, 0, 0, 0]
+    crc_extra = 10
+    unpacker = struct.Struct("<fffffIBB")
+    instance_field = "id"
+    instance_offset = 24
+
+    def __init__(self, id: int, maximum_fuel: float, consumed_fuel: float, remaining_fuel: float, percent_remaining: int, flow_rate: float, temperature: float, fuel_type: int):
+        MAVLink_message.__init__(self, MAVLink_fuel_status_message.id, MAVLink_fuel_status_message.msgname)
+        self._fieldnames = MAVLink_fuel_status_message.fieldnames
+        self._instance_field = MAVLink_fuel_status_message.instance_field
+        self._instance_offset = MAVLink_fuel_status_message.instance_offset
+        self.id = id
+        self.maximum_fuel = maximum_fuel
+        self.consumed_fuel = consumed_fuel
+        self.remaining_fuel = remaining_fuel
+        self.percent_remaining = percent_remaining
+        self.flow_rate = flow_rate
+        self.temperature = temperature
+        self.fuel_type = fuel_type
+
+    def pack(self, mav: "MAVLink", force_mavlink1: bool = False) -> bytes:
+        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.maximum_fuel, self.consumed_fuel, self.remaining_fuel, self.flow_rate, self.temperature, self.fuel_type, self.id, self.percent_remaining), force_mavlink1=force_mavlink1)
+
+
+# Define name on the class for backwards compatibility (it is now msgname).
+# Done with setattr to hide the class variable from mypy.
+setattr(MAVLink_fuel_status_message, "name", mavlink_msg_deprecated_name_property())
+
+
+class MAVLink_battery_info_message(MAVLink_message):
+    """
+    Battery information that is static, or requires infrequent update.
+    This message should requested using MAV_CMD_REQUEST_MESSAGE and/or
+    streamed at very low rate.         BATTERY_STATUS_V2 is used for
+    higher-rate battery status information.
+    """
+
+    id = MAVLINK_MSG_ID_BATTERY_INFO
+    msgname = "BATTERY_INFO"
+    fieldnames = ["id", "battery_function", "type", "state_of_health", "cells_in_series", "cycle_count", "weight", "discharge_minimum_voltage", "charging_minimum_voltage", "resting_minimum_voltage", "charging_maximum_voltage", "charging_maximum_current", "nominal_voltage", "discharge_maximum_current", "discharge_maximum_burst_current", "design_capacity", "full_charge_capacity", "manufacture_date", "serial_number", "name"]
+    ordered_fieldnames = ["discharge_minimum_voltage", "charging_minimum_voltage", "resting_minimum_voltage", "charging_maximum_voltage", "charging_maximum_current", "nominal_voltage", "discharge_maximum_current", "discharge_maximum_burst_current", "design_capacity", "full_charge_capacity", "cycle_count", "weight", "id", "battery_function", "type", "state_of_health", "cells_in_series", "manufacture_date", "serial_number", "name"]
+    fieldtypes = ["uint8_t", "uint8_t", "uint8_t", "uint8_t", "uint8_t", "uint16_t", "uint16_t", "float", "float", "float", "float", "float", "float", "float", "float", "float", "float", "char", "char", "char"]
+    fielddisplays_by_name: Dict[str, str] = {}
+    fieldenums_by_name: Dict[str, str] = {"battery_function": "MAV_BATTERY_FUNCTION", "type": "MAV_BATTERY_TYPE"}
+    fieldunits_by_name: Dict[str, str] = {"state_of_health": "%", "weight": "g", "discharge_minimum_voltage": "V", "charging_minimum_voltage": "V", "resting_minimum_voltage": "V", "charging_maximum_voltage": "V", "charging_maximum_current": "A", "nominal_voltage": "V", "discharge_maximum_current": "A", "discharge_maximum_burst_current": "A", "design_capacity": "Ah", "full_charge_capacity": "Ah"}
+    native_format = bytearray(b"<ffffffffffHHBBBBBccc")
+    orders = [12, 13, 14, 15, 16, 10, 11, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 17, 18, 19]
+    lengths = [1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1]
+    array_lengths = [0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 9, 32, 50]
+    crc_extra = 26
+    unpacker = struct.Struct("<ffffffffffHHBBBBB9s32s50s")
+    instance_field = "id"
+    instance_offset = 44
+
+    def __init__(self, id: int, battery_function: int, type: int, state_of_health: int, cells_in_series: int, cycle_count: int, weight: int, discharge_minimum_voltage: float, charging_minimum_voltage: float, resting_minimum_voltage: float, charging_maximum_voltage: float, charging_maximum_current: float, nominal_voltage: float, discharge_maximum_current: float, discharge_maximum_burst_current: float, design_capacity: float, full_charge_capacity: float, manufacture_date: bytes, serial_number: bytes, name: bytes):
+        MAVLink_message.__init__(self, MAVLink_battery_info_message.id, MAVLink_battery_info_message.msgname)
+        self._fieldnames = MAVLink_battery_info_message.fieldnames
+        self._instance_field = MAVLink_battery_info_message.instance_field
+        self._instance_offset = MAVLink_battery_info_message.instance_offset
+        self.id = id
+        self.battery_function = battery_function
+        self.type = type
+        self.state_of_health = state_of_health
+        self.cells_in_series = cells_in_series
+        self.cycle_count = cycle_count
+        self.weight = weight
+        self.discharge_minimum_voltage = discharge_minimum_voltage
+        self.charging_minimum_voltage = charging_minimum_voltage
+        self.resting_minimum_voltage = resting_minimum_voltage
+        self.charging_maximum_voltage = charging_maximum_voltage
+        self.charging_maximum_current = charging_maximum_current
+        self.nominal_voltage = nominal_voltage
+        self.discharge_maximum_current = discharge_maximum_current
+        self.discharge_maximum_burst_current = discharge_maximum_burst_current
+        self.design_capacity = design_capacity
+        self.full_charge_capacity = full_charge_capacity
+        self._manufacture_date_raw = manufacture_date
+        self.manufacture_date = manufacture_date.split(b"\x00", 1)[0].decode("ascii", errors="replace")
+        self._serial_number_raw = serial_number
+        self.serial_number = serial_number.split(b"\x00", 1)[0].decode("ascii", errors="replace")
+        self._name_raw = name
+        self.name = name.split(b"\x00", 1)[0].decode("ascii", errors="replace")
+
+    def pack(self, mav: "MAVLink", force_mavlink1: bool = False) -> bytes:
+        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.discharge_minimum_voltage, self.charging_minimum_voltage, self.resting_minimum_voltage, self.charging_maximum_voltage, self.charging_maximum_current, self.nominal_voltage, self.discharge_maximum_current, self.discharge_maximum_burst_current, self.design_capacity, self.full_charge_capacity, self.cycle_count, self.weight, self.id, self.battery_function, self.type, self.state_of_health, self.cells_in_series, self._manufacture_date_raw, self._serial_number_raw, self._name_raw), force_mavlink1=force_mavlink1)
+
+
+# Define name on the class for backwards compatibility (it is now msgname).
+# Done with setattr to hide the class variable from mypy.
+setattr(MAVLink_battery_info_message, "name", mavlink_msg_deprecated_name_property())
 
 
 class MAVLink_generator_status_message(MAVLink_message):
@@ -15654,7 +16300,7 @@ class MAVLink_actuator_output_status_message(MAVLink_message):
     fieldnames = ["time_usec", "active", "actuator"]
     ordered_fieldnames = ["time_usec", "active", "actuator"]
     fieldtypes = ["uint64_t", "uint32_t", "float"]
-    fielddisplays_by_name: Dict[str, str] = {"active": "bitmask"}
+    fielddisplays_by_name: Dict[str, str] = {}
     fieldenums_by_name: Dict[str, str] = {}
     fieldunits_by_name: Dict[str, str] = {"time_usec": "us"}
     native_format = bytearray(b"<QIf")
@@ -15698,7 +16344,7 @@ class MAVLink_relay_status_message(MAVLink_message):
     fieldnames = ["time_boot_ms", "on", "present"]
     ordered_fieldnames = ["time_boot_ms", "on", "present"]
     fieldtypes = ["uint32_t", "uint16_t", "uint16_t"]
-    fielddisplays_by_name: Dict[str, str] = {"on": "bitmask", "present": "bitmask"}
+    fielddisplays_by_name: Dict[str, str] = {}
     fieldenums_by_name: Dict[str, str] = {}
     fieldunits_by_name: Dict[str, str] = {"time_boot_ms": "ms"}
     native_format = bytearray(b"<IHH")
@@ -15726,6 +16372,49 @@ class MAVLink_relay_status_message(MAVLink_message):
 # Define name on the class for backwards compatibility (it is now msgname).
 # Done with setattr to hide the class variable from mypy.
 setattr(MAVLink_relay_status_message, "name", mavlink_msg_deprecated_name_property())
+
+
+class MAVLink_time_estimate_to_target_message(MAVLink_message):
+    """
+    Time/duration estimates for various events and actions given the
+    current vehicle state and position.
+    """
+
+    id = MAVLINK_MSG_ID_TIME_ESTIMATE_TO_TARGET
+    msgname = "TIME_ESTIMATE_TO_TARGET"
+    fieldnames = ["safe_return", "land", "mission_next_item", "mission_end", "commanded_action"]
+    ordered_fieldnames = ["safe_return", "land", "mission_next_item", "mission_end", "commanded_action"]
+    fieldtypes = ["int32_t", "int32_t", "int32_t", "int32_t", "int32_t"]
+    fielddisplays_by_name: Dict[str, str] = {}
+    fieldenums_by_name: Dict[str, str] = {}
+    fieldunits_by_name: Dict[str, str] = {"safe_return": "s", "land": "s", "mission_next_item": "s", "mission_end": "s", "commanded_action": "s"}
+    native_format = bytearray(b"<iiiii")
+    orders = [0, 1, 2, 3, 4]
+    lengths = [1, 1, 1, 1, 1]
+    array_lengths = [0, 0, 0, 0, 0]
+    crc_extra = 232
+    unpacker = struct.Struct("<iiiii")
+    instance_field = None
+    instance_offset = -1
+
+    def __init__(self, safe_return: int, land: int, mission_next_item: int, mission_end: int, commanded_action: int):
+        MAVLink_message.__init__(self, MAVLink_time_estimate_to_target_message.id, MAVLink_time_estimate_to_target_message.msgname)
+        self._fieldnames = MAVLink_time_estimate_to_target_message.fieldnames
+        self._instance_field = MAVLink_time_estimate_to_target_message.instance_field
+        self._instance_offset = MAVLink_time_estimate_to_target_message.instance_offset
+        self.safe_return = safe_return
+        self.land = land
+        self.mission_next_item = mission_next_item
+        self.mission_end = mission_end
+        self.commanded_action = commanded_action
+
+    def pack(self, mav: "MAVLink", force_mavlink1: bool = False) -> bytes:
+        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.safe_return, self.land, self.mission_next_item, self.mission_end, self.commanded_action), force_mavlink1=force_mavlink1)
+
+
+# Define name on the class for backwards compatibility (it is now msgname).
+# Done with setattr to hide the class variable from mypy.
+setattr(MAVLink_time_estimate_to_target_message, "name", mavlink_msg_deprecated_name_property())
 
 
 class MAVLink_tunnel_message(MAVLink_message):
@@ -15815,6 +16504,661 @@ class MAVLink_can_frame_message(MAVLink_message):
 # Define name on the class for backwards compatibility (it is now msgname).
 # Done with setattr to hide the class variable from mypy.
 setattr(MAVLink_can_frame_message, "name", mavlink_msg_deprecated_name_property())
+
+
+class MAVLink_onboard_computer_status_message(MAVLink_message):
+    """
+    Hardware status sent by an onboard computer.
+    """
+
+    id = MAVLINK_MSG_ID_ONBOARD_COMPUTER_STATUS
+    msgname = "ONBOARD_COMPUTER_STATUS"
+    fieldnames = ["time_usec", "uptime", "type", "cpu_cores", "cpu_combined", "gpu_cores", "gpu_combined", "temperature_board", "temperature_core", "fan_speed", "ram_usage", "ram_total", "storage_type", "storage_usage", "storage_total", "link_type", "link_tx_rate", "link_rx_rate", "link_tx_max", "link_rx_max", "status_flags"]
+    ordered_fieldnames = ["time_usec", "uptime", "ram_usage", "ram_total", "storage_type", "storage_usage", "storage_total", "link_type", "link_tx_rate", "link_rx_rate", "link_tx_max", "link_rx_max", "fan_speed", "type", "cpu_cores", "cpu_combined", "gpu_cores", "gpu_combined", "temperature_board", "temperature_core", "status_flags"]
+    fieldtypes = ["uint64_t", "uint32_t", "uint8_t", "uint8_t", "uint8_t", "uint8_t", "uint8_t", "int8_t", "int8_t", "int16_t", "uint32_t", "uint32_t", "uint32_t", "uint32_t", "uint32_t", "uint32_t", "uint32_t", "uint32_t", "uint32_t", "uint32_t", "uint16_t"]
+    fielddisplays_by_name: Dict[str, str] = {"status_flags": "bitmask"}
+    fieldenums_by_name: Dict[str, str] = {"status_flags": "COMPUTER_STATUS_FLAGS"}
+    fieldunits_by_name: Dict[str, str] = {"time_usec": "us", "uptime": "ms", "temperature_board": "degC", "temperature_core": "degC", "fan_speed": "rpm", "ram_usage": "MiB", "ram_total": "MiB", "storage_usage": "MiB", "storage_total": "MiB", "link_tx_rate": "KiB/s", "link_rx_rate": "KiB/s", "link_tx_max": "KiB/s", "link_rx_max": "KiB/s"}
+    native_format = bytearray(b"<QIIIIIIIIIIIhBBBBBbbH")
+    orders = [0, 1, 13, 14, 15, 16, 17, 18, 19, 12, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 20]
+    lengths = [1, 1, 1, 1, 4, 4, 4, 6, 6, 6, 6, 6, 4, 1, 8, 10, 4, 10, 1, 8, 1]
+    array_lengths = [0, 0, 0, 0, 4, 4, 4, 6, 6, 6, 6, 6, 4, 0, 8, 10, 4, 10, 0, 8, 0]
+    crc_extra = 156
+    unpacker = struct.Struct("<QIII4I4I4I6I6I6I6I6I4hB8B10B4B10Bb8bH")
+    instance_field = None
+    instance_offset = -1
+
+    def __init__(self, time_usec: int, uptime: int, type: int, cpu_cores: Sequence[int], cpu_combined: Sequence[int], gpu_cores: Sequence[int], gpu_combined: Sequence[int], temperature_board: int, temperature_core: Sequence[int], fan_speed: Sequence[int], ram_usage: int, ram_total: int, storage_type: Sequence[int], storage_usage: Sequence[int], storage_total: Sequence[int], link_type: Sequence[int], link_tx_rate: Sequence[int], link_rx_rate: Sequence[int], link_tx_max: Sequence[int], link_rx_max: Sequence[int], status_flags: int = 0):
+        MAVLink_message.__init__(self, MAVLink_onboard_computer_status_message.id, MAVLink_onboard_computer_status_message.msgname)
+        self._fieldnames = MAVLink_onboard_computer_status_message.fieldnames
+        self._instance_field = MAVLink_onboard_computer_status_message.instance_field
+        self._instance_offset = MAVLink_onboard_computer_status_message.instance_offset
+        self.time_usec = time_usec
+        self.uptime = uptime
+        self.type = type
+        self.cpu_cores = cpu_cores
+        self.cpu_combined = cpu_combined
+        self.gpu_cores = gpu_cores
+        self.gpu_combined = gpu_combined
+        self.temperature_board = temperature_board
+        self.temperature_core = temperature_core
+        self.fan_speed = fan_speed
+        self.ram_usage = ram_usage
+        self.ram_total = ram_total
+        self.storage_type = storage_type
+        self.storage_usage = storage_usage
+        self.storage_total = storage_total
+        self.link_type = link_type
+        self.link_tx_rate = link_tx_rate
+        self.link_rx_rate = link_rx_rate
+        self.link_tx_max = link_tx_max
+        self.link_rx_max = link_rx_max
+        self.status_flags = status_flags
+
+    def pack(self, mav: "MAVLink", force_mavlink1: bool = False) -> bytes:
+        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.time_usec, self.uptime, self.ram_usage, self.ram_total, self.storage_type[0], self.storage_type[1], self.storage_type[2], self.storage_type[3], self.storage_usage[0], self.storage_usage[1], self.storage_usage[2], self.storage_usage[3], self.storage_total[0], self.storage_total[1], self.storage_total[2], self.storage_total[3], self.link_type[0], self.link_type[1], self.link_type[2], self.link_type[3], self.link_type[4], self.link_type[5], self.link_tx_rate[0], self.link_tx_rate[1], self.link_tx_rate[2], self.link_tx_rate[3], self.link_tx_rate[4], self.link_tx_rate[5], self.link_rx_rate[0], self.link_rx_rate[1], self.link_rx_rate[2], self.link_rx_rate[3], self.link_rx_rate[4], self.link_rx_rate[5], self.link_tx_max[0], self.link_tx_max[1], self.link_tx_max[2], self.link_tx_max[3], self.link_tx_max[4], self.link_tx_max[5], self.link_rx_max[0], self.link_rx_max[1], self.link_rx_max[2], self.link_rx_max[3], self.link_rx_max[4], self.link_rx_max[5], self.fan_speed[0], self.fan_speed[1], self.fan_speed[2], self.fan_speed[3], self.type, self.cpu_cores[0], self.cpu_cores[1], self.cpu_cores[2], self.cpu_cores[3], self.cpu_cores[4], self.cpu_cores[5], self.cpu_cores[6], self.cpu_cores[7], self.cpu_combined[0], self.cpu_combined[1], self.cpu_combined[2], self.cpu_combined[3], self.cpu_combined[4], self.cpu_combined[5], self.cpu_combined[6], self.cpu_combined[7], self.cpu_combined[8], self.cpu_combined[9], self.gpu_cores[0], self.gpu_cores[1], self.gpu_cores[2], self.gpu_cores[3], self.gpu_combined[0], self.gpu_combined[1], self.gpu_combined[2], self.gpu_combined[3], self.gpu_combined[4], self.gpu_combined[5], self.gpu_combined[6], self.gpu_combined[7], self.gpu_combined[8], self.gpu_combined[9], self.temperature_board, self.temperature_core[0], self.temperature_core[1], self.temperature_core[2], self.temperature_core[3], self.temperature_core[4], self.temperature_core[5], self.temperature_core[6], self.temperature_core[7], self.status_flags), force_mavlink1=force_mavlink1)
+
+
+# Define name on the class for backwards compatibility (it is now msgname).
+# Done with setattr to hide the class variable from mypy.
+setattr(MAVLink_onboard_computer_status_message, "name", mavlink_msg_deprecated_name_property())
+
+
+class MAVLink_component_information_message(MAVLink_message):
+    """
+    Component information message, which may be requested using
+    MAV_CMD_REQUEST_MESSAGE.
+    """
+
+    id = MAVLINK_MSG_ID_COMPONENT_INFORMATION
+    msgname = "COMPONENT_INFORMATION"
+    fieldnames = ["time_boot_ms", "general_metadata_file_crc", "general_metadata_uri", "peripherals_metadata_file_crc", "peripherals_metadata_uri"]
+    ordered_fieldnames = ["time_boot_ms", "general_metadata_file_crc", "peripherals_metadata_file_crc", "general_metadata_uri", "peripherals_metadata_uri"]
+    fieldtypes = ["uint32_t", "uint32_t", "char", "uint32_t", "char"]
+    fielddisplays_by_name: Dict[str, str] = {}
+    fieldenums_by_name: Dict[str, str] = {}
+    fieldunits_by_name: Dict[str, str] = {"time_boot_ms": "ms"}
+    native_format = bytearray(b"<IIIcc")
+    orders = [0, 1, 3, 2, 4]
+    lengths = [1, 1, 1, 1, 1]
+    array_lengths = [0, 0, 0, 100, 100]
+    crc_extra = 0
+    unpacker = struct.Struct("<III100s100s")
+    instance_field = None
+    instance_offset = -1
+
+    def __init__(self, time_boot_ms: int, general_metadata_file_crc: int, general_metadata_uri: bytes, peripherals_metadata_file_crc: int, peripherals_metadata_uri: bytes):
+        MAVLink_message.__init__(self, MAVLink_component_information_message.id, MAVLink_component_information_message.msgname)
+        self._fieldnames = MAVLink_component_information_message.fieldnames
+        self._instance_field = MAVLink_component_information_message.instance_field
+        self._instance_offset = MAVLink_component_information_message.instance_offset
+        self.time_boot_ms = time_boot_ms
+        self.general_metadata_file_crc = general_metadata_file_crc
+        self._general_metadata_uri_raw = general_metadata_uri
+        self.general_metadata_uri = general_metadata_uri.split(b"\x00", 1)[0].decode("ascii", errors="replace")
+        self.peripherals_metadata_file_crc = peripherals_metadata_file_crc
+        self._peripherals_metadata_uri_raw = peripherals_metadata_uri
+        self.peripherals_metadata_uri = peripherals_metadata_uri.split(b"\x00", 1)[0].decode("ascii", errors="replace")
+
+    def pack(self, mav: "MAVLink", force_mavlink1: bool = False) -> bytes:
+        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.time_boot_ms, self.general_metadata_file_crc, self.peripherals_metadata_file_crc, self._general_metadata_uri_raw, self._peripherals_metadata_uri_raw), force_mavlink1=force_mavlink1)
+
+
+# Define name on the class for backwards compatibility (it is now msgname).
+# Done with setattr to hide the class variable from mypy.
+setattr(MAVLink_component_information_message, "name", mavlink_msg_deprecated_name_property())
+
+
+class MAVLink_component_information_basic_message(MAVLink_message):
+    """
+    Basic component information data. Should be requested using
+    MAV_CMD_REQUEST_MESSAGE on startup, or when required.
+    """
+
+    id = MAVLINK_MSG_ID_COMPONENT_INFORMATION_BASIC
+    msgname = "COMPONENT_INFORMATION_BASIC"
+    fieldnames = ["time_boot_ms", "capabilities", "time_manufacture_s", "vendor_name", "model_name", "software_version", "hardware_version", "serial_number"]
+    ordered_fieldnames = ["capabilities", "time_boot_ms", "time_manufacture_s", "vendor_name", "model_name", "software_version", "hardware_version", "serial_number"]
+    fieldtypes = ["uint32_t", "uint64_t", "uint32_t", "char", "char", "char", "char", "char"]
+    fielddisplays_by_name: Dict[str, str] = {"capabilities": "bitmask"}
+    fieldenums_by_name: Dict[str, str] = {"capabilities": "MAV_PROTOCOL_CAPABILITY"}
+    fieldunits_by_name: Dict[str, str] = {"time_boot_ms": "ms", "time_manufacture_s": "s"}
+    native_format = bytearray(b"<QIIccccc")
+    orders = [1, 0, 2, 3, 4, 5, 6, 7]
+    lengths = [1, 1, 1, 1, 1, 1, 1, 1]
+    array_lengths = [0, 0, 0, 32, 32, 24, 24, 32]
+    crc_extra = 50
+    unpacker = struct.Struct("<QII32s32s24s24s32s")
+    instance_field = None
+    instance_offset = -1
+
+    def __init__(self, time_boot_ms: int, capabilities: int, time_manufacture_s: int, vendor_name: bytes, model_name: bytes, software_version: bytes, hardware_version: bytes, serial_number: bytes):
+        MAVLink_message.__init__(self, MAVLink_component_information_basic_message.id, MAVLink_component_information_basic_message.msgname)
+        self._fieldnames = MAVLink_component_information_basic_message.fieldnames
+        self._instance_field = MAVLink_component_information_basic_message.instance_field
+        self._instance_offset = MAVLink_component_information_basic_message.instance_offset
+        self.time_boot_ms = time_boot_ms
+        self.capabilities = capabilities
+        self.time_manufacture_s = time_manufacture_s
+        self._vendor_name_raw = vendor_name
+        self.vendor_name = vendor_name.split(b"\x00", 1)[0].decode("ascii", errors="replace")
+        self._model_name_raw = model_name
+        self.model_name = model_name.split(b"\x00", 1)[0].decode("ascii", errors="replace")
+        self._software_version_raw = software_version
+        self.software_version = software_version.split(b"\x00", 1)[0].decode("ascii", errors="replace")
+        self._hardware_version_raw = hardware_version
+        self.hardware_version = hardware_version.split(b"\x00", 1)[0].decode("ascii", errors="replace")
+        self._serial_number_raw = serial_number
+        self.serial_number = serial_number.split(b"\x00", 1)[0].decode("ascii", errors="replace")
+
+    def pack(self, mav: "MAVLink", force_mavlink1: bool = False) -> bytes:
+        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.capabilities, self.time_boot_ms, self.time_manufacture_s, self._vendor_name_raw, self._model_name_raw, self._software_version_raw, self._hardware_version_raw, self._serial_number_raw), force_mavlink1=force_mavlink1)
+
+
+# Define name on the class for backwards compatibility (it is now msgname).
+# Done with setattr to hide the class variable from mypy.
+setattr(MAVLink_component_information_basic_message, "name", mavlink_msg_deprecated_name_property())
+
+
+class MAVLink_component_metadata_message(MAVLink_message):
+    """
+    Component metadata message, which may be requested using
+    MAV_CMD_REQUEST_MESSAGE.          This contains the MAVLink FTP
+    URI and CRC for the component's general metadata file.         The
+    file must be hosted on the component, and may be xz compressed.
+    The file CRC can be used for file caching.          The general
+    metadata file can be read to get the locations of other metadata
+    files (COMP_METADATA_TYPE) and translations, which may be hosted
+    either on the vehicle or the internet.         For more
+    information see:
+    https://mavlink.io/en/services/component_information.html.
+    Note: Camera components should use CAMERA_INFORMATION instead, and
+    autopilots may use both this message and AUTOPILOT_VERSION.
+    """
+
+    id = MAVLINK_MSG_ID_COMPONENT_METADATA
+    msgname = "COMPONENT_METADATA"
+    fieldnames = ["time_boot_ms", "file_crc", "uri"]
+    ordered_fieldnames = ["time_boot_ms", "file_crc", "uri"]
+    fieldtypes = ["uint32_t", "uint32_t", "char"]
+    fielddisplays_by_name: Dict[str, str] = {}
+    fieldenums_by_name: Dict[str, str] = {}
+    fieldunits_by_name: Dict[str, str] = {"time_boot_ms": "ms"}
+    native_format = bytearray(b"<IIc")
+    orders = [0, 1, 2]
+    lengths = [1, 1, 1]
+    array_lengths = [0, 0, 100]
+    crc_extra = 182
+    unpacker = struct.Struct("<II100s")
+    instance_field = None
+    instance_offset = -1
+
+    def __init__(self, time_boot_ms: int, file_crc: int, uri: bytes):
+        MAVLink_message.__init__(self, MAVLink_component_metadata_message.id, MAVLink_component_metadata_message.msgname)
+        self._fieldnames = MAVLink_component_metadata_message.fieldnames
+        self._instance_field = MAVLink_component_metadata_message.instance_field
+        self._instance_offset = MAVLink_component_metadata_message.instance_offset
+        self.time_boot_ms = time_boot_ms
+        self.file_crc = file_crc
+        self._uri_raw = uri
+        self.uri = uri.split(b"\x00", 1)[0].decode("ascii", errors="replace")
+
+    def pack(self, mav: "MAVLink", force_mavlink1: bool = False) -> bytes:
+        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.time_boot_ms, self.file_crc, self._uri_raw), force_mavlink1=force_mavlink1)
+
+
+# Define name on the class for backwards compatibility (it is now msgname).
+# Done with setattr to hide the class variable from mypy.
+setattr(MAVLink_component_metadata_message, "name", mavlink_msg_deprecated_name_property())
+
+
+class MAVLink_play_tune_v2_message(MAVLink_message):
+    """
+    Play vehicle tone/tune (buzzer). Supersedes message PLAY_TUNE.
+    """
+
+    id = MAVLINK_MSG_ID_PLAY_TUNE_V2
+    msgname = "PLAY_TUNE_V2"
+    fieldnames = ["target_system", "target_component", "format", "tune"]
+    ordered_fieldnames = ["format", "target_system", "target_component", "tune"]
+    fieldtypes = ["uint8_t", "uint8_t", "uint32_t", "char"]
+    fielddisplays_by_name: Dict[str, str] = {}
+    fieldenums_by_name: Dict[str, str] = {"format": "TUNE_FORMAT"}
+    fieldunits_by_name: Dict[str, str] = {}
+    native_format = bytearray(b"<IBBc")
+    orders = [1, 2, 0, 3]
+    lengths = [1, 1, 1, 1]
+    array_lengths = [0, 0, 0, 248]
+    crc_extra = 110
+    unpacker = struct.Struct("<IBB248s")
+    instance_field = None
+    instance_offset = -1
+
+    def __init__(self, target_system: int, target_component: int, format: int, tune: bytes):
+        MAVLink_message.__init__(self, MAVLink_play_tune_v2_message.id, MAVLink_play_tune_v2_message.msgname)
+        self._fieldnames = MAVLink_play_tune_v2_message.fieldnames
+        self._instance_field = MAVLink_play_tune_v2_message.instance_field
+        self._instance_offset = MAVLink_play_tune_v2_message.instance_offset
+        self.target_system = target_system
+        self.target_component = target_component
+        self.format = format
+        self._tune_raw = tune
+        self.tune = tune.split(b"\x00", 1)[0].decode("ascii", errors="replace")
+
+    def pack(self, mav: "MAVLink", force_mavlink1: bool = False) -> bytes:
+        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.format, self.target_system, self.target_component, self._tune_raw), force_mavlink1=force_mavlink1)
+
+
+# Define name on the class for backwards compatibility (it is now msgname).
+# Done with setattr to hide the class variable from mypy.
+setattr(MAVLink_play_tune_v2_message, "name", mavlink_msg_deprecated_name_property())
+
+
+class MAVLink_supported_tunes_message(MAVLink_message):
+    """
+    Tune formats supported by vehicle. This should be emitted as
+    response to MAV_CMD_REQUEST_MESSAGE.
+    """
+
+    id = MAVLINK_MSG_ID_SUPPORTED_TUNES
+    msgname = "SUPPORTED_TUNES"
+    fieldnames = ["target_system", "target_component", "format"]
+    ordered_fieldnames = ["format", "target_system", "target_component"]
+    fieldtypes = ["uint8_t", "uint8_t", "uint32_t"]
+    fielddisplays_by_name: Dict[str, str] = {}
+    fieldenums_by_name: Dict[str, str] = {"format": "TUNE_FORMAT"}
+    fieldunits_by_name: Dict[str, str] = {}
+    native_format = bytearray(b"<IBB")
+    orders = [1, 2, 0]
+    lengths = [1, 1, 1]
+    array_lengths = [0, 0, 0]
+    crc_extra = 183
+    unpacker = struct.Struct("<IBB")
+    instance_field = None
+    instance_offset = -1
+
+    def __init__(self, target_system: int, target_component: int, format: int):
+        MAVLink_message.__init__(self, MAVLink_supported_tunes_message.id, MAVLink_supported_tunes_message.msgname)
+        self._fieldnames = MAVLink_supported_tunes_message.fieldnames
+        self._instance_field = MAVLink_supported_tunes_message.instance_field
+        self._instance_offset = MAVLink_supported_tunes_message.instance_offset
+        self.target_system = target_system
+        self.target_component = target_component
+        self.format = format
+
+    def pack(self, mav: "MAVLink", force_mavlink1: bool = False) -> bytes:
+        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.format, self.target_system, self.target_component), force_mavlink1=force_mavlink1)
+
+
+# Define name on the class for backwards compatibility (it is now msgname).
+# Done with setattr to hide the class variable from mypy.
+setattr(MAVLink_supported_tunes_message, "name", mavlink_msg_deprecated_name_property())
+
+
+class MAVLink_event_message(MAVLink_message):
+    """
+    Event message. Each new event from a particular component gets a
+    new sequence number. The same message might be sent multiple times
+    if (re-)requested. Most events are broadcast, some can be specific
+    to a target component (as receivers keep track of the sequence for
+    missed events, all events need to be broadcast. Thus we use
+    destination_component instead of target_component).
+    """
+
+    id = MAVLINK_MSG_ID_EVENT
+    msgname = "EVENT"
+    fieldnames = ["destination_component", "destination_system", "id", "event_time_boot_ms", "sequence", "log_levels", "arguments"]
+    ordered_fieldnames = ["id", "event_time_boot_ms", "sequence", "destination_component", "destination_system", "log_levels", "arguments"]
+    fieldtypes = ["uint8_t", "uint8_t", "uint32_t", "uint32_t", "uint16_t", "uint8_t", "uint8_t"]
+    fielddisplays_by_name: Dict[str, str] = {}
+    fieldenums_by_name: Dict[str, str] = {}
+    fieldunits_by_name: Dict[str, str] = {"event_time_boot_ms": "ms"}
+    native_format = bytearray(b"<IIHBBBB")
+    orders = [3, 4, 0, 1, 2, 5, 6]
+    lengths = [1, 1, 1, 1, 1, 1, 40]
+    array_lengths = [0, 0, 0, 0, 0, 0, 40]
+    crc_extra = 160
+    unpacker = struct.Struct("<IIHBBB40B")
+    instance_field = None
+    instance_offset = -1
+
+    def __init__(self, destination_component: int, destination_system: int, id: int, event_time_boot_ms: int, sequence: int, log_levels: int, arguments: Sequence[int]):
+        MAVLink_message.__init__(self, MAVLink_event_message.id, MAVLink_event_message.msgname)
+        self._fieldnames = MAVLink_event_message.fieldnames
+        self._instance_field = MAVLink_event_message.instance_field
+        self._instance_offset = MAVLink_event_message.instance_offset
+        self.destination_component = destination_component
+        self.destination_system = destination_system
+        self.id = id
+        self.event_time_boot_ms = event_time_boot_ms
+        self.sequence = sequence
+        self.log_levels = log_levels
+        self.arguments = arguments
+
+    def pack(self, mav: "MAVLink", force_mavlink1: bool = False) -> bytes:
+        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.id, self.event_time_boot_ms, self.sequence, self.destination_component, self.destination_system, self.log_levels, self.arguments[0], self.arguments[1], self.arguments[2], self.arguments[3], self.arguments[4], self.arguments[5], self.arguments[6], self.arguments[7], self.arguments[8], self.arguments[9], self.arguments[10], self.arguments[11], self.arguments[12], self.arguments[13], self.arguments[14], self.arguments[15], self.arguments[16], self.arguments[17], self.arguments[18], self.arguments[19], self.arguments[20], self.arguments[21], self.arguments[22], self.arguments[23], self.arguments[24], self.arguments[25], self.arguments[26], self.arguments[27], self.arguments[28], self.arguments[29], self.arguments[30], self.arguments[31], self.arguments[32], self.arguments[33], self.arguments[34], self.arguments[35], self.arguments[36], self.arguments[37], self.arguments[38], self.arguments[39]), force_mavlink1=force_mavlink1)
+
+
+# Define name on the class for backwards compatibility (it is now msgname).
+# Done with setattr to hide the class variable from mypy.
+setattr(MAVLink_event_message, "name", mavlink_msg_deprecated_name_property())
+
+
+class MAVLink_current_event_sequence_message(MAVLink_message):
+    """
+    Regular broadcast for the current latest event sequence number for
+    a component. This is used to check for dropped events.
+    """
+
+    id = MAVLINK_MSG_ID_CURRENT_EVENT_SEQUENCE
+    msgname = "CURRENT_EVENT_SEQUENCE"
+    fieldnames = ["sequence", "flags"]
+    ordered_fieldnames = ["sequence", "flags"]
+    fieldtypes = ["uint16_t", "uint8_t"]
+    fielddisplays_by_name: Dict[str, str] = {"flags": "bitmask"}
+    fieldenums_by_name: Dict[str, str] = {"flags": "MAV_EVENT_CURRENT_SEQUENCE_FLAGS"}
+    fieldunits_by_name: Dict[str, str] = {}
+    native_format = bytearray(b"<HB")
+    orders = [0, 1]
+    lengths = [1, 1]
+    array_lengths = [0, 0]
+    crc_extra = 106
+    unpacker = struct.Struct("<HB")
+    instance_field = None
+    instance_offset = -1
+
+    def __init__(self, sequence: int, flags: int):
+        MAVLink_message.__init__(self, MAVLink_current_event_sequence_message.id, MAVLink_current_event_sequence_message.msgname)
+        self._fieldnames = MAVLink_current_event_sequence_message.fieldnames
+        self._instance_field = MAVLink_current_event_sequence_message.instance_field
+        self._instance_offset = MAVLink_current_event_sequence_message.instance_offset
+        self.sequence = sequence
+        self.flags = flags
+
+    def pack(self, mav: "MAVLink", force_mavlink1: bool = False) -> bytes:
+        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.sequence, self.flags), force_mavlink1=force_mavlink1)
+
+
+# Define name on the class for backwards compatibility (it is now msgname).
+# Done with setattr to hide the class variable from mypy.
+setattr(MAVLink_current_event_sequence_message, "name", mavlink_msg_deprecated_name_property())
+
+
+class MAVLink_request_event_message(MAVLink_message):
+    """
+    Request one or more events to be (re-)sent. If
+    first_sequence==last_sequence, only a single event is requested.
+    Note that first_sequence can be larger than last_sequence (because
+    the sequence number can wrap). Each sequence will trigger an EVENT
+    or EVENT_ERROR response.
+    """
+
+    id = MAVLINK_MSG_ID_REQUEST_EVENT
+    msgname = "REQUEST_EVENT"
+    fieldnames = ["target_system", "target_component", "first_sequence", "last_sequence"]
+    ordered_fieldnames = ["first_sequence", "last_sequence", "target_system", "target_component"]
+    fieldtypes = ["uint8_t", "uint8_t", "uint16_t", "uint16_t"]
+    fielddisplays_by_name: Dict[str, str] = {}
+    fieldenums_by_name: Dict[str, str] = {}
+    fieldunits_by_name: Dict[str, str] = {}
+    native_format = bytearray(b"<HHBB")
+    orders = [2, 3, 0, 1]
+    lengths = [1, 1, 1, 1]
+    array_lengths = [0, 0, 0, 0]
+    crc_extra = 33
+    unpacker = struct.Struct("<HHBB")
+    instance_field = None
+    instance_offset = -1
+
+    def __init__(self, target_system: int, target_component: int, first_sequence: int, last_sequence: int):
+        MAVLink_message.__init__(self, MAVLink_request_event_message.id, MAVLink_request_event_message.msgname)
+        self._fieldnames = MAVLink_request_event_message.fieldnames
+        self._instance_field = MAVLink_request_event_message.instance_field
+        self._instance_offset = MAVLink_request_event_message.instance_offset
+        self.target_system = target_system
+        self.target_component = target_component
+        self.first_sequence = first_sequence
+        self.last_sequence = last_sequence
+
+    def pack(self, mav: "MAVLink", force_mavlink1: bool = False) -> bytes:
+        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.first_sequence, self.last_sequence, self.target_system, self.target_component), force_mavlink1=force_mavlink1)
+
+
+# Define name on the class for backwards compatibility (it is now msgname).
+# Done with setattr to hide the class variable from mypy.
+setattr(MAVLink_request_event_message, "name", mavlink_msg_deprecated_name_property())
+
+
+class MAVLink_response_event_error_message(MAVLink_message):
+    """
+    Response to a REQUEST_EVENT in case of an error (e.g. the event is
+    not available anymore).
+    """
+
+    id = MAVLINK_MSG_ID_RESPONSE_EVENT_ERROR
+    msgname = "RESPONSE_EVENT_ERROR"
+    fieldnames = ["target_system", "target_component", "sequence", "sequence_oldest_available", "reason"]
+    ordered_fieldnames = ["sequence", "sequence_oldest_available", "target_system", "target_component", "reason"]
+    fieldtypes = ["uint8_t", "uint8_t", "uint16_t", "uint16_t", "uint8_t"]
+    fielddisplays_by_name: Dict[str, str] = {}
+    fieldenums_by_name: Dict[str, str] = {"reason": "MAV_EVENT_ERROR_REASON"}
+    fieldunits_by_name: Dict[str, str] = {}
+    native_format = bytearray(b"<HHBBB")
+    orders = [2, 3, 0, 1, 4]
+    lengths = [1, 1, 1, 1, 1]
+    array_lengths = [0, 0, 0, 0, 0]
+    crc_extra = 77
+    unpacker = struct.Struct("<HHBBB")
+    instance_field = None
+    instance_offset = -1
+
+    def __init__(self, target_system: int, target_component: int, sequence: int, sequence_oldest_available: int, reason: int):
+        MAVLink_message.__init__(self, MAVLink_response_event_error_message.id, MAVLink_response_event_error_message.msgname)
+        self._fieldnames = MAVLink_response_event_error_message.fieldnames
+        self._instance_field = MAVLink_response_event_error_message.instance_field
+        self._instance_offset = MAVLink_response_event_error_message.instance_offset
+        self.target_system = target_system
+        self.target_component = target_component
+        self.sequence = sequence
+        self.sequence_oldest_available = sequence_oldest_available
+        self.reason = reason
+
+    def pack(self, mav: "MAVLink", force_mavlink1: bool = False) -> bytes:
+        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.sequence, self.sequence_oldest_available, self.target_system, self.target_component, self.reason), force_mavlink1=force_mavlink1)
+
+
+# Define name on the class for backwards compatibility (it is now msgname).
+# Done with setattr to hide the class variable from mypy.
+setattr(MAVLink_response_event_error_message, "name", mavlink_msg_deprecated_name_property())
+
+
+class MAVLink_available_modes_message(MAVLink_message):
+    """
+    Information about a flight mode.          The message can be
+    enumerated to get information for all modes, or requested for a
+    particular mode, using MAV_CMD_REQUEST_MESSAGE.         Specify 0
+    in param2 to request that the message is emitted for all available
+    modes or the specific index for just one mode.         The modes
+    must be available/settable for the current vehicle/frame type.
+    Each mode should only be emitted once (even if it is both standard
+    and custom).         Note that the current mode should be emitted
+    in CURRENT_MODE, and that if the mode list can change then
+    AVAILABLE_MODES_MONITOR must be emitted on first change and
+    subsequently streamed.         See
+    https://mavlink.io/en/services/standard_modes.html
+    """
+
+    id = MAVLINK_MSG_ID_AVAILABLE_MODES
+    msgname = "AVAILABLE_MODES"
+    fieldnames = ["number_modes", "mode_index", "standard_mode", "custom_mode", "properties", "mode_name"]
+    ordered_fieldnames = ["custom_mode", "properties", "number_modes", "mode_index", "standard_mode", "mode_name"]
+    fieldtypes = ["uint8_t", "uint8_t", "uint8_t", "uint32_t", "uint32_t", "char"]
+    fielddisplays_by_name: Dict[str, str] = {"properties": "bitmask"}
+    fieldenums_by_name: Dict[str, str] = {"standard_mode": "MAV_STANDARD_MODE", "properties": "MAV_MODE_PROPERTY"}
+    fieldunits_by_name: Dict[str, str] = {}
+    native_format = bytearray(b"<IIBBBc")
+    orders = [2, 3, 4, 0, 1, 5]
+    lengths = [1, 1, 1, 1, 1, 1]
+    array_lengths = [0, 0, 0, 0, 0, 35]
+    crc_extra = 134
+    unpacker = struct.Struct("<IIBBB35s")
+    instance_field = None
+    instance_offset = -1
+
+    def __init__(self, number_modes: int, mode_index: int, standard_mode: int, custom_mode: int, properties: int, mode_name: bytes):
+        MAVLink_message.__init__(self, MAVLink_available_modes_message.id, MAVLink_available_modes_message.msgname)
+        self._fieldnames = MAVLink_available_modes_message.fieldnames
+        self._instance_field = MAVLink_available_modes_message.instance_field
+        self._instance_offset = MAVLink_available_modes_message.instance_offset
+        self.number_modes = number_modes
+        self.mode_index = mode_index
+        self.standard_mode = standard_mode
+        self.custom_mode = custom_mode
+        self.properties = properties
+        self._mode_name_raw = mode_name
+        self.mode_name = mode_name.split(b"\x00", 1)[0].decode("ascii", errors="replace")
+
+    def pack(self, mav: "MAVLink", force_mavlink1: bool = False) -> bytes:
+        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.custom_mode, self.properties, self.number_modes, self.mode_index, self.standard_mode, self._mode_name_raw), force_mavlink1=force_mavlink1)
+
+
+# Define name on the class for backwards compatibility (it is now msgname).
+# Done with setattr to hide the class variable from mypy.
+setattr(MAVLink_available_modes_message, "name", mavlink_msg_deprecated_name_property())
+
+
+class MAVLink_current_mode_message(MAVLink_message):
+    """
+    Get the current mode.         This should be emitted on any mode
+    change, and broadcast at low rate (nominally 0.5 Hz).         It
+    may be requested using MAV_CMD_REQUEST_MESSAGE.         See
+    https://mavlink.io/en/services/standard_modes.html
+    """
+
+    id = MAVLINK_MSG_ID_CURRENT_MODE
+    msgname = "CURRENT_MODE"
+    fieldnames = ["standard_mode", "custom_mode", "intended_custom_mode"]
+    ordered_fieldnames = ["custom_mode", "intended_custom_mode", "standard_mode"]
+    fieldtypes = ["uint8_t", "uint32_t", "uint32_t"]
+    fielddisplays_by_name: Dict[str, str] = {}
+    fieldenums_by_name: Dict[str, str] = {"standard_mode": "MAV_STANDARD_MODE"}
+    fieldunits_by_name: Dict[str, str] = {}
+    native_format = bytearray(b"<IIB")
+    orders = [2, 0, 1]
+    lengths = [1, 1, 1]
+    array_lengths = [0, 0, 0]
+    crc_extra = 193
+    unpacker = struct.Struct("<IIB")
+    instance_field = None
+    instance_offset = -1
+
+    def __init__(self, standard_mode: int, custom_mode: int, intended_custom_mode: int):
+        MAVLink_message.__init__(self, MAVLink_current_mode_message.id, MAVLink_current_mode_message.msgname)
+        self._fieldnames = MAVLink_current_mode_message.fieldnames
+        self._instance_field = MAVLink_current_mode_message.instance_field
+        self._instance_offset = MAVLink_current_mode_message.instance_offset
+        self.standard_mode = standard_mode
+        self.custom_mode = custom_mode
+        self.intended_custom_mode = intended_custom_mode
+
+    def pack(self, mav: "MAVLink", force_mavlink1: bool = False) -> bytes:
+        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.custom_mode, self.intended_custom_mode, self.standard_mode), force_mavlink1=force_mavlink1)
+
+
+# Define name on the class for backwards compatibility (it is now msgname).
+# Done with setattr to hide the class variable from mypy.
+setattr(MAVLink_current_mode_message, "name", mavlink_msg_deprecated_name_property())
+
+
+class MAVLink_available_modes_monitor_message(MAVLink_message):
+    """
+    A change to the sequence number indicates that the set of
+    AVAILABLE_MODES has changed.         A receiver must re-request
+    all available modes whenever the sequence number changes.
+    This is only emitted after the first change and should then be
+    broadcast at low rate (nominally 0.3 Hz) and on change.
+    See https://mavlink.io/en/services/standard_modes.html
+    """
+
+    id = MAVLINK_MSG_ID_AVAILABLE_MODES_MONITOR
+    msgname = "AVAILABLE_MODES_MONITOR"
+    fieldnames = ["seq"]
+    ordered_fieldnames = ["seq"]
+    fieldtypes = ["uint8_t"]
+    fielddisplays_by_name: Dict[str, str] = {}
+    fieldenums_by_name: Dict[str, str] = {}
+    fieldunits_by_name: Dict[str, str] = {}
+    native_format = bytearray(b"<B")
+    orders = [0]
+    lengths = [1]
+    array_lengths = [0]
+    crc_extra = 30
+    unpacker = struct.Struct("<B")
+    instance_field = None
+    instance_offset = -1
+
+    def __init__(self, seq: int):
+        MAVLink_message.__init__(self, MAVLink_available_modes_monitor_message.id, MAVLink_available_modes_monitor_message.msgname)
+        self._fieldnames = MAVLink_available_modes_monitor_message.fieldnames
+        self._instance_field = MAVLink_available_modes_monitor_message.instance_field
+        self._instance_offset = MAVLink_available_modes_monitor_message.instance_offset
+        self.seq = seq
+
+    def pack(self, mav: "MAVLink", force_mavlink1: bool = False) -> bytes:
+        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.seq), force_mavlink1=force_mavlink1)
+
+
+# Define name on the class for backwards compatibility (it is now msgname).
+# Done with setattr to hide the class variable from mypy.
+setattr(MAVLink_available_modes_monitor_message, "name", mavlink_msg_deprecated_name_property())
+
+
+class MAVLink_illuminator_status_message(MAVLink_message):
+    """
+    Illuminator status
+    """
+
+    id = MAVLINK_MSG_ID_ILLUMINATOR_STATUS
+    msgname = "ILLUMINATOR_STATUS"
+    fieldnames = ["uptime_ms", "enable", "mode_bitmask", "error_status", "mode", "brightness", "strobe_period", "strobe_duty_cycle", "temp_c", "min_strobe_period", "max_strobe_period"]
+    ordered_fieldnames = ["uptime_ms", "error_status", "brightness", "strobe_period", "strobe_duty_cycle", "temp_c", "min_strobe_period", "max_strobe_period", "enable", "mode_bitmask", "mode"]
+    fieldtypes = ["uint32_t", "uint8_t", "uint8_t", "uint32_t", "uint8_t", "float", "float", "float", "float", "float", "float"]
+    fielddisplays_by_name: Dict[str, str] = {"error_status": "bitmask"}
+    fieldenums_by_name: Dict[str, str] = {"mode_bitmask": "ILLUMINATOR_MODE", "error_status": "ILLUMINATOR_ERROR_FLAGS", "mode": "ILLUMINATOR_MODE"}
+    fieldunits_by_name: Dict[str, str] = {"uptime_ms": "ms", "brightness": "%", "strobe_period": "s", "strobe_duty_cycle": "%", "min_strobe_period": "s", "max_strobe_period": "s"}
+    native_format = bytearray(b"<IIffffffBBB")
+    orders = [0, 8, 9, 1, 10, 2, 3, 4, 5, 6, 7]
+    lengths = [1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1]
+    array_lengths = [0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0]
+    crc_extra = 66
+    unpacker = struct.Struct("<IIffffffBBB")
+    instance_field = None
+    instance_offset = -1
+
+    def __init__(self, uptime_ms: int, enable: int, mode_bitmask: int, error_status: int, mode: int, brightness: float, strobe_period: float, strobe_duty_cycle: float, temp_c: float, min_strobe_period: float, max_strobe_period: float):
+        MAVLink_message.__init__(self, MAVLink_illuminator_status_message.id, MAVLink_illuminator_status_message.msgname)
+        self._fieldnames = MAVLink_illuminator_status_message.fieldnames
+        self._instance_field = MAVLink_illuminator_status_message.instance_field
+        self._instance_offset = MAVLink_illuminator_status_message.instance_offset
+        self.uptime_ms = uptime_ms
+        self.enable = enable
+        self.mode_bitmask = mode_bitmask
+        self.error_status = error_status
+        self.mode = mode
+        self.brightness = brightness
+        self.strobe_period = strobe_period
+        self.strobe_duty_cycle = strobe_duty_cycle
+        self.temp_c = temp_c
+        self.min_strobe_period = min_strobe_period
+        self.max_strobe_period = max_strobe_period
+
+    def pack(self, mav: "MAVLink", force_mavlink1: bool = False) -> bytes:
+        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.uptime_ms, self.error_status, self.brightness, self.strobe_period, self.strobe_duty_cycle, self.temp_c, self.min_strobe_period, self.max_strobe_period, self.enable, self.mode_bitmask, self.mode), force_mavlink1=force_mavlink1)
+
+
+# Define name on the class for backwards compatibility (it is now msgname).
+# Done with setattr to hide the class variable from mypy.
+setattr(MAVLink_illuminator_status_message, "name", mavlink_msg_deprecated_name_property())
 
 
 class MAVLink_canfd_frame_message(MAVLink_message):
@@ -15908,64 +17252,6 @@ class MAVLink_can_filter_modify_message(MAVLink_message):
 # Define name on the class for backwards compatibility (it is now msgname).
 # Done with setattr to hide the class variable from mypy.
 setattr(MAVLink_can_filter_modify_message, "name", mavlink_msg_deprecated_name_property())
-
-
-class MAVLink_onboard_computer_status_message(MAVLink_message):
-    """
-    Hardware status sent by an onboard computer.
-    """
-
-    id = MAVLINK_MSG_ID_ONBOARD_COMPUTER_STATUS
-    msgname = "ONBOARD_COMPUTER_STATUS"
-    fieldnames = ["time_usec", "uptime", "type", "cpu_cores", "cpu_combined", "gpu_cores", "gpu_combined", "temperature_board", "temperature_core", "fan_speed", "ram_usage", "ram_total", "storage_type", "storage_usage", "storage_total", "link_type", "link_tx_rate", "link_rx_rate", "link_tx_max", "link_rx_max", "status_flags"]
-    ordered_fieldnames = ["time_usec", "uptime", "ram_usage", "ram_total", "storage_type", "storage_usage", "storage_total", "link_type", "link_tx_rate", "link_rx_rate", "link_tx_max", "link_rx_max", "fan_speed", "type", "cpu_cores", "cpu_combined", "gpu_cores", "gpu_combined", "temperature_board", "temperature_core", "status_flags"]
-    fieldtypes = ["uint64_t", "uint32_t", "uint8_t", "uint8_t", "uint8_t", "uint8_t", "uint8_t", "int8_t", "int8_t", "int16_t", "uint32_t", "uint32_t", "uint32_t", "uint32_t", "uint32_t", "uint32_t", "uint32_t", "uint32_t", "uint32_t", "uint32_t", "uint16_t"]
-    fielddisplays_by_name: Dict[str, str] = {"status_flags": "bitmask"}
-    fieldenums_by_name: Dict[str, str] = {"status_flags": "COMPUTER_STATUS_FLAGS"}
-    fieldunits_by_name: Dict[str, str] = {"time_usec": "us", "uptime": "ms", "temperature_board": "degC", "temperature_core": "degC", "fan_speed": "rpm", "ram_usage": "MiB", "ram_total": "MiB", "storage_usage": "MiB", "storage_total": "MiB", "link_tx_rate": "KiB/s", "link_rx_rate": "KiB/s", "link_tx_max": "KiB/s", "link_rx_max": "KiB/s"}
-    native_format = bytearray(b"<QIIIIIIIIIIIhBBBBBbbH")
-    orders = [0, 1, 13, 14, 15, 16, 17, 18, 19, 12, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 20]
-    lengths = [1, 1, 1, 1, 4, 4, 4, 6, 6, 6, 6, 6, 4, 1, 8, 10, 4, 10, 1, 8, 1]
-    array_lengths = [0, 0, 0, 0, 4, 4, 4, 6, 6, 6, 6, 6, 4, 0, 8, 10, 4, 10, 0, 8, 0]
-    crc_extra = 156
-    unpacker = struct.Struct("<QIII4I4I4I6I6I6I6I6I4hB8B10B4B10Bb8bH")
-    instance_field = None
-    instance_offset = -1
-
-    def __init__(self, time_usec: int, uptime: int, type: int, cpu_cores: Sequence[int], cpu_combined: Sequence[int], gpu_cores: Sequence[int], gpu_combined: Sequence[int], temperature_board: int, temperature_core: Sequence[int], fan_speed: Sequence[int], ram_usage: int, ram_total: int, storage_type: Sequence[int], storage_usage: Sequence[int], storage_total: Sequence[int], link_type: Sequence[int], link_tx_rate: Sequence[int], link_rx_rate: Sequence[int], link_tx_max: Sequence[int], link_rx_max: Sequence[int], status_flags: int = 0):
-        MAVLink_message.__init__(self, MAVLink_onboard_computer_status_message.id, MAVLink_onboard_computer_status_message.msgname)
-        self._fieldnames = MAVLink_onboard_computer_status_message.fieldnames
-        self._instance_field = MAVLink_onboard_computer_status_message.instance_field
-        self._instance_offset = MAVLink_onboard_computer_status_message.instance_offset
-        self.time_usec = time_usec
-        self.uptime = uptime
-        self.type = type
-        self.cpu_cores = cpu_cores
-        self.cpu_combined = cpu_combined
-        self.gpu_cores = gpu_cores
-        self.gpu_combined = gpu_combined
-        self.temperature_board = temperature_board
-        self.temperature_core = temperature_core
-        self.fan_speed = fan_speed
-        self.ram_usage = ram_usage
-        self.ram_total = ram_total
-        self.storage_type = storage_type
-        self.storage_usage = storage_usage
-        self.storage_total = storage_total
-        self.link_type = link_type
-        self.link_tx_rate = link_tx_rate
-        self.link_rx_rate = link_rx_rate
-        self.link_tx_max = link_tx_max
-        self.link_rx_max = link_rx_max
-        self.status_flags = status_flags
-
-    def pack(self, mav: "MAVLink", force_mavlink1: bool = False) -> bytes:
-        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.time_usec, self.uptime, self.ram_usage, self.ram_total, self.storage_type[0], self.storage_type[1], self.storage_type[2], self.storage_type[3], self.storage_usage[0], self.storage_usage[1], self.storage_usage[2], self.storage_usage[3], self.storage_total[0], self.storage_total[1], self.storage_total[2], self.storage_total[3], self.link_type[0], self.link_type[1], self.link_type[2], self.link_type[3], self.link_type[4], self.link_type[5], self.link_tx_rate[0], self.link_tx_rate[1], self.link_tx_rate[2], self.link_tx_rate[3], self.link_tx_rate[4], self.link_tx_rate[5], self.link_rx_rate[0], self.link_rx_rate[1], self.link_rx_rate[2], self.link_rx_rate[3], self.link_rx_rate[4], self.link_rx_rate[5], self.link_tx_max[0], self.link_tx_max[1], self.link_tx_max[2], self.link_tx_max[3], self.link_tx_max[4], self.link_tx_max[5], self.link_rx_max[0], self.link_rx_max[1], self.link_rx_max[2], self.link_rx_max[3], self.link_rx_max[4], self.link_rx_max[5], self.fan_speed[0], self.fan_speed[1], self.fan_speed[2], self.fan_speed[3], self.type, self.cpu_cores[0], self.cpu_cores[1], self.cpu_cores[2], self.cpu_cores[3], self.cpu_cores[4], self.cpu_cores[5], self.cpu_cores[6], self.cpu_cores[7], self.cpu_combined[0], self.cpu_combined[1], self.cpu_combined[2], self.cpu_combined[3], self.cpu_combined[4], self.cpu_combined[5], self.cpu_combined[6], self.cpu_combined[7], self.cpu_combined[8], self.cpu_combined[9], self.gpu_cores[0], self.gpu_cores[1], self.gpu_cores[2], self.gpu_cores[3], self.gpu_combined[0], self.gpu_combined[1], self.gpu_combined[2], self.gpu_combined[3], self.gpu_combined[4], self.gpu_combined[5], self.gpu_combined[6], self.gpu_combined[7], self.gpu_combined[8], self.gpu_combined[9], self.temperature_board, self.temperature_core[0], self.temperature_core[1], self.temperature_core[2], self.temperature_core[3], self.temperature_core[4], self.temperature_core[5], self.temperature_core[6], self.temperature_core[7], self.status_flags), force_mavlink1=force_mavlink1)
-
-
-# Define name on the class for backwards compatibility (it is now msgname).
-# Done with setattr to hide the class variable from mypy.
-setattr(MAVLink_onboard_computer_status_message, "name", mavlink_msg_deprecated_name_property())
 
 
 class MAVLink_wheel_distance_message(MAVLink_message):
@@ -16689,14 +17975,13 @@ setattr(MAVLink_heartbeat_message, "name", mavlink_msg_deprecated_name_property(
 
 
 mavlink_map: Dict[int, Type[MAVLink_message]] = {
-    MAVLINK_MSG_ID_ESC_STATUS: MAVLink_esc_status_message,
-    MAVLINK_MSG_ID_PROTOCOL_VERSION: MAVLink_protocol_version_message,
     MAVLINK_MSG_ID_SYS_STATUS: MAVLink_sys_status_message,
     MAVLINK_MSG_ID_SYSTEM_TIME: MAVLink_system_time_message,
     MAVLINK_MSG_ID_PING: MAVLink_ping_message,
     MAVLINK_MSG_ID_CHANGE_OPERATOR_CONTROL: MAVLink_change_operator_control_message,
     MAVLINK_MSG_ID_CHANGE_OPERATOR_CONTROL_ACK: MAVLink_change_operator_control_ack_message,
     MAVLINK_MSG_ID_AUTH_KEY: MAVLink_auth_key_message,
+    MAVLINK_MSG_ID_LINK_NODE_STATUS: MAVLink_link_node_status_message,
     MAVLINK_MSG_ID_SET_MODE: MAVLink_set_mode_message,
     MAVLINK_MSG_ID_PARAM_REQUEST_READ: MAVLink_param_request_read_message,
     MAVLINK_MSG_ID_PARAM_REQUEST_LIST: MAVLink_param_request_list_message,
@@ -16745,6 +18030,7 @@ mavlink_map: Dict[int, Type[MAVLink_message]] = {
     MAVLINK_MSG_ID_COMMAND_INT: MAVLink_command_int_message,
     MAVLINK_MSG_ID_COMMAND_LONG: MAVLink_command_long_message,
     MAVLINK_MSG_ID_COMMAND_ACK: MAVLink_command_ack_message,
+    MAVLINK_MSG_ID_COMMAND_CANCEL: MAVLink_command_cancel_message,
     MAVLINK_MSG_ID_MANUAL_SETPOINT: MAVLink_manual_setpoint_message,
     MAVLINK_MSG_ID_SET_ATTITUDE_TARGET: MAVLink_set_attitude_target_message,
     MAVLINK_MSG_ID_ATTITUDE_TARGET: MAVLink_attitude_target_message,
@@ -16856,9 +18142,12 @@ mavlink_map: Dict[int, Type[MAVLink_message]] = {
     MAVLINK_MSG_ID_AUTOPILOT_STATE_FOR_GIMBAL_DEVICE: MAVLink_autopilot_state_for_gimbal_device_message,
     MAVLINK_MSG_ID_GIMBAL_MANAGER_SET_PITCHYAW: MAVLink_gimbal_manager_set_pitchyaw_message,
     MAVLINK_MSG_ID_GIMBAL_MANAGER_SET_MANUAL_CONTROL: MAVLink_gimbal_manager_set_manual_control_message,
+    MAVLINK_MSG_ID_ESC_INFO: MAVLink_esc_info_message,
+    MAVLINK_MSG_ID_ESC_STATUS: MAVLink_esc_status_message,
     MAVLINK_MSG_ID_AIRSPEED: MAVLink_airspeed_message,
     MAVLINK_MSG_ID_GLOBAL_POSITION_SENSOR: MAVLink_global_position_sensor_message,
     MAVLINK_MSG_ID_WIFI_CONFIG_AP: MAVLink_wifi_config_ap_message,
+    MAVLINK_MSG_ID_PROTOCOL_VERSION: MAVLink_protocol_version_message,
     MAVLINK_MSG_ID_AIS_VESSEL: MAVLink_ais_vessel_message,
     MAVLINK_MSG_ID_UAVCAN_NODE_STATUS: MAVLink_uavcan_node_status_message,
     MAVLINK_MSG_ID_UAVCAN_NODE_INFO: MAVLink_uavcan_node_info_message,
@@ -16871,21 +18160,40 @@ mavlink_map: Dict[int, Type[MAVLink_message]] = {
     MAVLINK_MSG_ID_ODOMETRY: MAVLink_odometry_message,
     MAVLINK_MSG_ID_TRAJECTORY_REPRESENTATION_WAYPOINTS: MAVLink_trajectory_representation_waypoints_message,
     MAVLINK_MSG_ID_TRAJECTORY_REPRESENTATION_BEZIER: MAVLink_trajectory_representation_bezier_message,
+    MAVLINK_MSG_ID_CELLULAR_STATUS: MAVLink_cellular_status_message,
     MAVLINK_MSG_ID_ISBD_LINK_STATUS: MAVLink_isbd_link_status_message,
+    MAVLINK_MSG_ID_CELLULAR_CONFIG: MAVLink_cellular_config_message,
     MAVLINK_MSG_ID_RAW_RPM: MAVLink_raw_rpm_message,
     MAVLINK_MSG_ID_UTM_GLOBAL_POSITION: MAVLink_utm_global_position_message,
     MAVLINK_MSG_ID_PARAM_ERROR: MAVLink_param_error_message,
     MAVLINK_MSG_ID_DEBUG_FLOAT_ARRAY: MAVLink_debug_float_array_message,
     MAVLINK_MSG_ID_ORBIT_EXECUTION_STATUS: MAVLink_orbit_execution_status_message,
     MAVLINK_MSG_ID_SMART_BATTERY_INFO: MAVLink_smart_battery_info_message,
+    MAVLINK_MSG_ID_FIGURE_EIGHT_EXECUTION_STATUS: MAVLink_figure_eight_execution_status_message,
+    MAVLINK_MSG_ID_FUEL_STATUS: MAVLink_fuel_status_message,
+    MAVLINK_MSG_ID_BATTERY_INFO: MAVLink_battery_info_message,
     MAVLINK_MSG_ID_GENERATOR_STATUS: MAVLink_generator_status_message,
     MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS: MAVLink_actuator_output_status_message,
     MAVLINK_MSG_ID_RELAY_STATUS: MAVLink_relay_status_message,
+    MAVLINK_MSG_ID_TIME_ESTIMATE_TO_TARGET: MAVLink_time_estimate_to_target_message,
     MAVLINK_MSG_ID_TUNNEL: MAVLink_tunnel_message,
     MAVLINK_MSG_ID_CAN_FRAME: MAVLink_can_frame_message,
+    MAVLINK_MSG_ID_ONBOARD_COMPUTER_STATUS: MAVLink_onboard_computer_status_message,
+    MAVLINK_MSG_ID_COMPONENT_INFORMATION: MAVLink_component_information_message,
+    MAVLINK_MSG_ID_COMPONENT_INFORMATION_BASIC: MAVLink_component_information_basic_message,
+    MAVLINK_MSG_ID_COMPONENT_METADATA: MAVLink_component_metadata_message,
+    MAVLINK_MSG_ID_PLAY_TUNE_V2: MAVLink_play_tune_v2_message,
+    MAVLINK_MSG_ID_SUPPORTED_TUNES: MAVLink_supported_tunes_message,
+    MAVLINK_MSG_ID_EVENT: MAVLink_event_message,
+    MAVLINK_MSG_ID_CURRENT_EVENT_SEQUENCE: MAVLink_current_event_sequence_message,
+    MAVLINK_MSG_ID_REQUEST_EVENT: MAVLink_request_event_message,
+    MAVLINK_MSG_ID_RESPONSE_EVENT_ERROR: MAVLink_response_event_error_message,
+    MAVLINK_MSG_ID_AVAILABLE_MODES: MAVLink_available_modes_message,
+    MAVLINK_MSG_ID_CURRENT_MODE: MAVLink_current_mode_message,
+    MAVLINK_MSG_ID_AVAILABLE_MODES_MONITOR: MAVLink_available_modes_monitor_message,
+    MAVLINK_MSG_ID_ILLUMINATOR_STATUS: MAVLink_illuminator_status_message,
     MAVLINK_MSG_ID_CANFD_FRAME: MAVLink_canfd_frame_message,
     MAVLINK_MSG_ID_CAN_FILTER_MODIFY: MAVLink_can_filter_modify_message,
-    MAVLINK_MSG_ID_ONBOARD_COMPUTER_STATUS: MAVLink_onboard_computer_status_message,
     MAVLINK_MSG_ID_WHEEL_DISTANCE: MAVLink_wheel_distance_message,
     MAVLINK_MSG_ID_WINCH_STATUS: MAVLink_winch_status_message,
     MAVLINK_MSG_ID_OPEN_DRONE_ID_BASIC_ID: MAVLink_open_drone_id_basic_id_message,
@@ -17297,62 +18605,6 @@ class MAVLink(object):
         m._header = MAVLink_header(msgId, incompat_flags, compat_flags, mlen, seq, srcSystem, srcComponent)
         return m
 
-    def esc_status_encode(self, index: int, time_usec: int, rpm: Sequence[int], voltage: Sequence[float], current: Sequence[float]) -> MAVLink_esc_status_message:
-        """
-        ESC information for higher rate streaming (as in upstream common.xml).
-        The SITL reports true rotor speeds here.
-
-        index                     : Index of the first ESC in this message. minValue = 0, maxValue = 60, increment = 4. (type:uint8_t)
-        time_usec                 : Timestamp (time since system boot). [us] (type:uint64_t)
-        rpm                       : Reported motor RPM from each ESC (negative for reverse rotation). [rpm] (type:int32_t)
-        voltage                   : Voltage measured from each ESC. [V] (type:float)
-        current                   : Current measured from each ESC. [A] (type:float)
-
-        """
-        return MAVLink_esc_status_message(index, time_usec, rpm, voltage, current)
-
-    def esc_status_send(self, index: int, time_usec: int, rpm: Sequence[int], voltage: Sequence[float], current: Sequence[float], force_mavlink1: bool = False) -> None:
-        """
-        ESC information for higher rate streaming (as in upstream common.xml).
-        The SITL reports true rotor speeds here.
-
-        index                     : Index of the first ESC in this message. minValue = 0, maxValue = 60, increment = 4. (type:uint8_t)
-        time_usec                 : Timestamp (time since system boot). [us] (type:uint64_t)
-        rpm                       : Reported motor RPM from each ESC (negative for reverse rotation). [rpm] (type:int32_t)
-        voltage                   : Voltage measured from each ESC. [V] (type:float)
-        current                   : Current measured from each ESC. [A] (type:float)
-
-        """
-        self.send(self.esc_status_encode(index, time_usec, rpm, voltage, current), force_mavlink1=force_mavlink1)
-
-    def protocol_version_encode(self, version: int, min_version: int, max_version: int, spec_version_hash: Sequence[int], library_version_hash: Sequence[int]) -> MAVLink_protocol_version_message:
-        """
-        Version and capability of protocol version (as in upstream
-        minimal.xml).
-
-        version                   : Currently active MAVLink version number * 100: v1.0 is 100, v2.0 is 200, etc. (type:uint16_t)
-        min_version               : Minimum MAVLink version supported (type:uint16_t)
-        max_version               : Maximum MAVLink version supported (set to the same value as version by default) (type:uint16_t)
-        spec_version_hash         : The first 8 bytes (not characters printed in hex!) of the git hash. (type:uint8_t)
-        library_version_hash        : The first 8 bytes (not characters printed in hex!) of the git hash. (type:uint8_t)
-
-        """
-        return MAVLink_protocol_version_message(version, min_version, max_version, spec_version_hash, library_version_hash)
-
-    def protocol_version_send(self, version: int, min_version: int, max_version: int, spec_version_hash: Sequence[int], library_version_hash: Sequence[int], force_mavlink1: bool = False) -> None:
-        """
-        Version and capability of protocol version (as in upstream
-        minimal.xml).
-
-        version                   : Currently active MAVLink version number * 100: v1.0 is 100, v2.0 is 200, etc. (type:uint16_t)
-        min_version               : Minimum MAVLink version supported (type:uint16_t)
-        max_version               : Maximum MAVLink version supported (set to the same value as version by default) (type:uint16_t)
-        spec_version_hash         : The first 8 bytes (not characters printed in hex!) of the git hash. (type:uint8_t)
-        library_version_hash        : The first 8 bytes (not characters printed in hex!) of the git hash. (type:uint8_t)
-
-        """
-        self.send(self.protocol_version_encode(version, min_version, max_version, spec_version_hash, library_version_hash), force_mavlink1=force_mavlink1)
-
     def sys_status_encode(self, onboard_control_sensors_present: int, onboard_control_sensors_enabled: int, onboard_control_sensors_health: int, load: int, voltage_battery: int, current_battery: int, battery_remaining: int, drop_rate_comm: int, errors_comm: int, errors_count1: int, errors_count2: int, errors_count3: int, errors_count4: int, onboard_control_sensors_present_extended: int = 0, onboard_control_sensors_enabled_extended: int = 0, onboard_control_sensors_health_extended: int = 0) -> MAVLink_sys_status_message:
         """
         Sensor and subsystem status information. Provides a compact
@@ -17363,9 +18615,9 @@ class MAVLink(object):
         onboard_control_sensors_enabled        : Bitmap showing which onboard controllers and sensors are enabled:  Value of 0: not enabled. Value of 1: enabled. (type:uint32_t, values:MAV_SYS_STATUS_SENSOR)
         onboard_control_sensors_health        : Bitmap showing which onboard controllers and sensors have an error (or are operational). Value of 0: error. Value of 1: healthy. (type:uint32_t, values:MAV_SYS_STATUS_SENSOR)
         load                      : Maximum usage in percent of the mainloop time. Values: [0-1000] - should always be below 1000 [d%] (type:uint16_t)
-        voltage_battery           : Battery voltage, UINT16_MAX: Voltage not sent by autopilot. Value is ambiguous on multi-battery systems. BATTERY_STATUS is a recommended alternative. [mV] (type:uint16_t)
-        current_battery           : Battery current, -1: Current not sent by autopilot. Value may overflow/rollover for very high currents (> 327.67A). Value is ambiguous on multi-battery systems. BATTERY_STATUS is a recommended alternative. [cA] (type:int16_t)
-        battery_remaining         : Battery energy remaining, -1: Battery remaining energy not sent by autopilot. Value is ambiguous on multi-battery systems. BATTERY_STATUS is a recommended alternative. [%] (type:int8_t)
+        voltage_battery           : Battery voltage, UINT16_MAX: Voltage not sent by autopilot [mV] (type:uint16_t)
+        current_battery           : Battery current, -1: Current not sent by autopilot [cA] (type:int16_t)
+        battery_remaining         : Battery energy remaining, -1: Battery remaining energy not sent by autopilot [%] (type:int8_t)
         drop_rate_comm            : Communication drop rate, (UART, I2C, SPI, CAN), dropped packets on all links (packets that were corrupted on reception on the MAV) [c%] (type:uint16_t)
         errors_comm               : Communication errors (UART, I2C, SPI, CAN), dropped packets on all links (packets that were corrupted on reception on the MAV) (type:uint16_t)
         errors_count1             : Autopilot-specific errors (type:uint16_t)
@@ -17389,9 +18641,9 @@ class MAVLink(object):
         onboard_control_sensors_enabled        : Bitmap showing which onboard controllers and sensors are enabled:  Value of 0: not enabled. Value of 1: enabled. (type:uint32_t, values:MAV_SYS_STATUS_SENSOR)
         onboard_control_sensors_health        : Bitmap showing which onboard controllers and sensors have an error (or are operational). Value of 0: error. Value of 1: healthy. (type:uint32_t, values:MAV_SYS_STATUS_SENSOR)
         load                      : Maximum usage in percent of the mainloop time. Values: [0-1000] - should always be below 1000 [d%] (type:uint16_t)
-        voltage_battery           : Battery voltage, UINT16_MAX: Voltage not sent by autopilot. Value is ambiguous on multi-battery systems. BATTERY_STATUS is a recommended alternative. [mV] (type:uint16_t)
-        current_battery           : Battery current, -1: Current not sent by autopilot. Value may overflow/rollover for very high currents (> 327.67A). Value is ambiguous on multi-battery systems. BATTERY_STATUS is a recommended alternative. [cA] (type:int16_t)
-        battery_remaining         : Battery energy remaining, -1: Battery remaining energy not sent by autopilot. Value is ambiguous on multi-battery systems. BATTERY_STATUS is a recommended alternative. [%] (type:int8_t)
+        voltage_battery           : Battery voltage, UINT16_MAX: Voltage not sent by autopilot [mV] (type:uint16_t)
+        current_battery           : Battery current, -1: Current not sent by autopilot [cA] (type:int16_t)
+        battery_remaining         : Battery energy remaining, -1: Battery remaining energy not sent by autopilot [%] (type:int8_t)
         drop_rate_comm            : Communication drop rate, (UART, I2C, SPI, CAN), dropped packets on all links (packets that were corrupted on reception on the MAV) [c%] (type:uint16_t)
         errors_comm               : Communication errors (UART, I2C, SPI, CAN), dropped packets on all links (packets that were corrupted on reception on the MAV) (type:uint16_t)
         errors_count1             : Autopilot-specific errors (type:uint16_t)
@@ -17538,6 +18790,46 @@ class MAVLink(object):
 
         """
         self.send(self.auth_key_encode(key), force_mavlink1=force_mavlink1)
+
+    def link_node_status_encode(self, timestamp: int, tx_buf: int, rx_buf: int, tx_rate: int, rx_rate: int, rx_parse_err: int, tx_overflows: int, rx_overflows: int, messages_sent: int, messages_received: int, messages_lost: int) -> MAVLink_link_node_status_message:
+        """
+        Status generated in each node in the communication chain and injected
+        into MAVLink stream.
+
+        timestamp                 : Timestamp (time since system boot). [ms] (type:uint64_t)
+        tx_buf                    : Remaining free transmit buffer space [%] (type:uint8_t)
+        rx_buf                    : Remaining free receive buffer space [%] (type:uint8_t)
+        tx_rate                   : Transmit rate [bytes/s] (type:uint32_t)
+        rx_rate                   : Receive rate [bytes/s] (type:uint32_t)
+        rx_parse_err              : Number of bytes that could not be parsed correctly. [bytes] (type:uint16_t)
+        tx_overflows              : Transmit buffer overflows. This number wraps around as it reaches UINT16_MAX [bytes] (type:uint16_t)
+        rx_overflows              : Receive buffer overflows. This number wraps around as it reaches UINT16_MAX [bytes] (type:uint16_t)
+        messages_sent             : Messages sent (type:uint32_t)
+        messages_received         : Messages received (estimated from counting seq) (type:uint32_t)
+        messages_lost             : Messages lost (estimated from counting seq) (type:uint32_t)
+
+        """
+        return MAVLink_link_node_status_message(timestamp, tx_buf, rx_buf, tx_rate, rx_rate, rx_parse_err, tx_overflows, rx_overflows, messages_sent, messages_received, messages_lost)
+
+    def link_node_status_send(self, timestamp: int, tx_buf: int, rx_buf: int, tx_rate: int, rx_rate: int, rx_parse_err: int, tx_overflows: int, rx_overflows: int, messages_sent: int, messages_received: int, messages_lost: int, force_mavlink1: bool = False) -> None:
+        """
+        Status generated in each node in the communication chain and injected
+        into MAVLink stream.
+
+        timestamp                 : Timestamp (time since system boot). [ms] (type:uint64_t)
+        tx_buf                    : Remaining free transmit buffer space [%] (type:uint8_t)
+        rx_buf                    : Remaining free receive buffer space [%] (type:uint8_t)
+        tx_rate                   : Transmit rate [bytes/s] (type:uint32_t)
+        rx_rate                   : Receive rate [bytes/s] (type:uint32_t)
+        rx_parse_err              : Number of bytes that could not be parsed correctly. [bytes] (type:uint16_t)
+        tx_overflows              : Transmit buffer overflows. This number wraps around as it reaches UINT16_MAX [bytes] (type:uint16_t)
+        rx_overflows              : Receive buffer overflows. This number wraps around as it reaches UINT16_MAX [bytes] (type:uint16_t)
+        messages_sent             : Messages sent (type:uint32_t)
+        messages_received         : Messages received (estimated from counting seq) (type:uint32_t)
+        messages_lost             : Messages lost (estimated from counting seq) (type:uint32_t)
+
+        """
+        self.send(self.link_node_status_encode(timestamp, tx_buf, rx_buf, tx_rate, rx_rate, rx_parse_err, tx_overflows, rx_overflows, messages_sent, messages_received, messages_lost), force_mavlink1=force_mavlink1)
 
     def set_mode_encode(self, target_system: int, base_mode: int, custom_mode: int) -> MAVLink_set_mode_message:
         """
@@ -17838,20 +19130,18 @@ class MAVLink(object):
         The RAW IMU readings for a 9DOF sensor, which is identified by the id
         (default IMU1). This message should always contain the true
         raw values without any scaling to allow data capture and
-        system debugging. On ArduPilot platforms, this message is
-        identical to SCALED_IMU. By default, only RAW_IMU is sent via
-        telemetry for historical reasons, SCALED_IMU can be requested.
+        system debugging.
 
         time_usec                 : Timestamp (UNIX Epoch time or time since system boot). The receiving end can infer timestamp format (since 1.1.1970 or since system boot) by checking for the magnitude of the number. [us] (type:uint64_t)
-        xacc                      : X acceleration (raw) [mG] (type:int16_t)
-        yacc                      : Y acceleration (raw) [mG] (type:int16_t)
-        zacc                      : Z acceleration (raw) [mG] (type:int16_t)
-        xgyro                     : Angular speed around X axis (raw) [mrad/s] (type:int16_t)
-        ygyro                     : Angular speed around Y axis (raw) [mrad/s] (type:int16_t)
-        zgyro                     : Angular speed around Z axis (raw) [mrad/s] (type:int16_t)
-        xmag                      : X Magnetic field (raw) [mgauss] (type:int16_t)
-        ymag                      : Y Magnetic field (raw) [mgauss] (type:int16_t)
-        zmag                      : Z Magnetic field (raw) [mgauss] (type:int16_t)
+        xacc                      : X acceleration (raw) (type:int16_t)
+        yacc                      : Y acceleration (raw) (type:int16_t)
+        zacc                      : Z acceleration (raw) (type:int16_t)
+        xgyro                     : Angular speed around X axis (raw) (type:int16_t)
+        ygyro                     : Angular speed around Y axis (raw) (type:int16_t)
+        zgyro                     : Angular speed around Z axis (raw) (type:int16_t)
+        xmag                      : X Magnetic field (raw) (type:int16_t)
+        ymag                      : Y Magnetic field (raw) (type:int16_t)
+        zmag                      : Z Magnetic field (raw) (type:int16_t)
         id                        : Id. Ids are numbered from 0 and map to IMUs numbered from 1 (e.g. IMU1 will have a message with id=0) (type:uint8_t)
         temperature               : Temperature, 0: IMU does not provide temperature values. If the IMU is at 0C it must send 1 (0.01C). [cdegC] (type:int16_t)
 
@@ -17863,20 +19153,18 @@ class MAVLink(object):
         The RAW IMU readings for a 9DOF sensor, which is identified by the id
         (default IMU1). This message should always contain the true
         raw values without any scaling to allow data capture and
-        system debugging. On ArduPilot platforms, this message is
-        identical to SCALED_IMU. By default, only RAW_IMU is sent via
-        telemetry for historical reasons, SCALED_IMU can be requested.
+        system debugging.
 
         time_usec                 : Timestamp (UNIX Epoch time or time since system boot). The receiving end can infer timestamp format (since 1.1.1970 or since system boot) by checking for the magnitude of the number. [us] (type:uint64_t)
-        xacc                      : X acceleration (raw) [mG] (type:int16_t)
-        yacc                      : Y acceleration (raw) [mG] (type:int16_t)
-        zacc                      : Z acceleration (raw) [mG] (type:int16_t)
-        xgyro                     : Angular speed around X axis (raw) [mrad/s] (type:int16_t)
-        ygyro                     : Angular speed around Y axis (raw) [mrad/s] (type:int16_t)
-        zgyro                     : Angular speed around Z axis (raw) [mrad/s] (type:int16_t)
-        xmag                      : X Magnetic field (raw) [mgauss] (type:int16_t)
-        ymag                      : Y Magnetic field (raw) [mgauss] (type:int16_t)
-        zmag                      : Z Magnetic field (raw) [mgauss] (type:int16_t)
+        xacc                      : X acceleration (raw) (type:int16_t)
+        yacc                      : Y acceleration (raw) (type:int16_t)
+        zacc                      : Z acceleration (raw) (type:int16_t)
+        xgyro                     : Angular speed around X axis (raw) (type:int16_t)
+        ygyro                     : Angular speed around Y axis (raw) (type:int16_t)
+        zgyro                     : Angular speed around Z axis (raw) (type:int16_t)
+        xmag                      : X Magnetic field (raw) (type:int16_t)
+        ymag                      : Y Magnetic field (raw) (type:int16_t)
+        zmag                      : Z Magnetic field (raw) (type:int16_t)
         id                        : Id. Ids are numbered from 0 and map to IMUs numbered from 1 (e.g. IMU1 will have a message with id=0) (type:uint8_t)
         temperature               : Temperature, 0: IMU does not provide temperature values. If the IMU is at 0C it must send 1 (0.01C). [cdegC] (type:int16_t)
 
@@ -18107,7 +19395,7 @@ class MAVLink(object):
         chan6_raw                 : RC channel 6 value. [us] (type:uint16_t)
         chan7_raw                 : RC channel 7 value. [us] (type:uint16_t)
         chan8_raw                 : RC channel 8 value. [us] (type:uint16_t)
-        rssi                      : Receive signal strength indicator in device-dependent units/scale. Values: [0-254], 255: invalid/unknown. (type:uint8_t)
+        rssi                      : Receive signal strength indicator in device-dependent units/scale. Values: [0-254], UINT8_MAX: invalid/unknown. (type:uint8_t)
 
         """
         return MAVLink_rc_channels_raw_message(time_boot_ms, port, chan1_raw, chan2_raw, chan3_raw, chan4_raw, chan5_raw, chan6_raw, chan7_raw, chan8_raw, rssi)
@@ -18130,7 +19418,7 @@ class MAVLink(object):
         chan6_raw                 : RC channel 6 value. [us] (type:uint16_t)
         chan7_raw                 : RC channel 7 value. [us] (type:uint16_t)
         chan8_raw                 : RC channel 8 value. [us] (type:uint16_t)
-        rssi                      : Receive signal strength indicator in device-dependent units/scale. Values: [0-254], 255: invalid/unknown. (type:uint8_t)
+        rssi                      : Receive signal strength indicator in device-dependent units/scale. Values: [0-254], UINT8_MAX: invalid/unknown. (type:uint8_t)
 
         """
         self.send(self.rc_channels_raw_encode(time_boot_ms, port, chan1_raw, chan2_raw, chan3_raw, chan4_raw, chan5_raw, chan6_raw, chan7_raw, chan8_raw, rssi), force_mavlink1=force_mavlink1)
@@ -18257,14 +19545,14 @@ class MAVLink(object):
 
     def mission_item_encode(self, target_system: int, target_component: int, seq: int, frame: int, command: int, current: int, autocontinue: int, param1: float, param2: float, param3: float, param4: float, x: float, y: float, z: float, mission_type: int = 0) -> MAVLink_mission_item_message:
         """
-        Message encoding a mission item. This message is emitted to announce
-        the presence of a mission item and to set a mission item on
-        the system. The mission item can be either in x, y, z meters
-        (type: LOCAL) or x:lat, y:lon, z:altitude. Local frame is
-        Z-down, right handed (NED), global frame is Z-up, right handed
-        (ENU). NaN may be used to indicate an optional/default value
-        (e.g. to use the system's current latitude or yaw rather than
-        a specific value). See also
+        Message encoding a mission item.         This message is emitted to
+        announce the presence of a mission item and to set a mission
+        item on the system.         The mission item can be either in
+        x, y, z meters (type: LOCAL) or x:lat, y:lon, z:altitude.
+        Local frame is Z-down, right handed (NED), global frame is
+        Z-up, right handed (ENU). NaN may be used to indicate an
+        optional/default value (e.g. to use the system's current
+        latitude or yaw rather than a specific value). See also
         https://mavlink.io/en/services/mission.html.
 
         target_system             : System ID (type:uint8_t)
@@ -18288,14 +19576,14 @@ class MAVLink(object):
 
     def mission_item_send(self, target_system: int, target_component: int, seq: int, frame: int, command: int, current: int, autocontinue: int, param1: float, param2: float, param3: float, param4: float, x: float, y: float, z: float, mission_type: int = 0, force_mavlink1: bool = False) -> None:
         """
-        Message encoding a mission item. This message is emitted to announce
-        the presence of a mission item and to set a mission item on
-        the system. The mission item can be either in x, y, z meters
-        (type: LOCAL) or x:lat, y:lon, z:altitude. Local frame is
-        Z-down, right handed (NED), global frame is Z-up, right handed
-        (ENU). NaN may be used to indicate an optional/default value
-        (e.g. to use the system's current latitude or yaw rather than
-        a specific value). See also
+        Message encoding a mission item.         This message is emitted to
+        announce the presence of a mission item and to set a mission
+        item on the system.         The mission item can be either in
+        x, y, z meters (type: LOCAL) or x:lat, y:lon, z:altitude.
+        Local frame is Z-down, right handed (NED), global frame is
+        Z-up, right handed (ENU). NaN may be used to indicate an
+        optional/default value (e.g. to use the system's current
+        latitude or yaw rather than a specific value). See also
         https://mavlink.io/en/services/mission.html.
 
         target_system             : System ID (type:uint8_t)
@@ -18395,7 +19683,7 @@ class MAVLink(object):
         """
         self.send(self.mission_set_current_encode(target_system, target_component, seq), force_mavlink1=force_mavlink1)
 
-    def mission_current_encode(self, seq: int, total: int = 0, mission_state: int = 0, mission_mode: int = 0) -> MAVLink_mission_current_message:
+    def mission_current_encode(self, seq: int, total: int = 0, mission_state: int = 0, mission_mode: int = 0, mission_id: int = 0, fence_id: int = 0, rally_points_id: int = 0) -> MAVLink_mission_current_message:
         """
         Message that announces the sequence number of the current target
         mission item (that the system will fly towards/execute when
@@ -18408,11 +19696,14 @@ class MAVLink(object):
         total                     : Total number of mission items on vehicle (on last item, sequence == total). If the autopilot stores its home location as part of the mission this will be excluded from the total. 0: Not supported, UINT16_MAX if no mission is present on the vehicle. (type:uint16_t)
         mission_state             : Mission state machine state. MISSION_STATE_UNKNOWN if state reporting not supported. (type:uint8_t, values:MISSION_STATE)
         mission_mode              : Vehicle is in a mode that can execute mission items or suspended. 0: Unknown, 1: In mission mode, 2: Suspended (not in mission mode). (type:uint8_t)
+        mission_id                : Id of current on-vehicle mission plan, or 0 if IDs are not supported or there is no mission loaded. GCS can use this to track changes to the mission plan type. The same value is returned on mission upload (in the MISSION_ACK). (type:uint32_t)
+        fence_id                  : Id of current on-vehicle fence plan, or 0 if IDs are not supported or there is no fence loaded. GCS can use this to track changes to the fence plan type. The same value is returned on fence upload (in the MISSION_ACK). (type:uint32_t)
+        rally_points_id           : Id of current on-vehicle rally point plan, or 0 if IDs are not supported or there are no rally points loaded. GCS can use this to track changes to the rally point plan type. The same value is returned on rally point upload (in the MISSION_ACK). (type:uint32_t)
 
         """
-        return MAVLink_mission_current_message(seq, total, mission_state, mission_mode)
+        return MAVLink_mission_current_message(seq, total, mission_state, mission_mode, mission_id, fence_id, rally_points_id)
 
-    def mission_current_send(self, seq: int, total: int = 0, mission_state: int = 0, mission_mode: int = 0, force_mavlink1: bool = False) -> None:
+    def mission_current_send(self, seq: int, total: int = 0, mission_state: int = 0, mission_mode: int = 0, mission_id: int = 0, fence_id: int = 0, rally_points_id: int = 0, force_mavlink1: bool = False) -> None:
         """
         Message that announces the sequence number of the current target
         mission item (that the system will fly towards/execute when
@@ -18425,9 +19716,12 @@ class MAVLink(object):
         total                     : Total number of mission items on vehicle (on last item, sequence == total). If the autopilot stores its home location as part of the mission this will be excluded from the total. 0: Not supported, UINT16_MAX if no mission is present on the vehicle. (type:uint16_t)
         mission_state             : Mission state machine state. MISSION_STATE_UNKNOWN if state reporting not supported. (type:uint8_t, values:MISSION_STATE)
         mission_mode              : Vehicle is in a mode that can execute mission items or suspended. 0: Unknown, 1: In mission mode, 2: Suspended (not in mission mode). (type:uint8_t)
+        mission_id                : Id of current on-vehicle mission plan, or 0 if IDs are not supported or there is no mission loaded. GCS can use this to track changes to the mission plan type. The same value is returned on mission upload (in the MISSION_ACK). (type:uint32_t)
+        fence_id                  : Id of current on-vehicle fence plan, or 0 if IDs are not supported or there is no fence loaded. GCS can use this to track changes to the fence plan type. The same value is returned on fence upload (in the MISSION_ACK). (type:uint32_t)
+        rally_points_id           : Id of current on-vehicle rally point plan, or 0 if IDs are not supported or there are no rally points loaded. GCS can use this to track changes to the rally point plan type. The same value is returned on rally point upload (in the MISSION_ACK). (type:uint32_t)
 
         """
-        self.send(self.mission_current_encode(seq, total, mission_state, mission_mode), force_mavlink1=force_mavlink1)
+        self.send(self.mission_current_encode(seq, total, mission_state, mission_mode, mission_id, fence_id, rally_points_id), force_mavlink1=force_mavlink1)
 
     def mission_request_list_encode(self, target_system: int, target_component: int, mission_type: int = 0) -> MAVLink_mission_request_list_message:
         """
@@ -18451,7 +19745,7 @@ class MAVLink(object):
         """
         self.send(self.mission_request_list_encode(target_system, target_component, mission_type), force_mavlink1=force_mavlink1)
 
-    def mission_count_encode(self, target_system: int, target_component: int, count: int, mission_type: int = 0) -> MAVLink_mission_count_message:
+    def mission_count_encode(self, target_system: int, target_component: int, count: int, mission_type: int = 0, opaque_id: int = 0) -> MAVLink_mission_count_message:
         """
         This message is emitted as response to MISSION_REQUEST_LIST by the MAV
         and to initiate a write transaction. The GCS can then request
@@ -18462,11 +19756,17 @@ class MAVLink(object):
         target_component          : Component ID (type:uint8_t)
         count                     : Number of mission items in the sequence (type:uint16_t)
         mission_type              : Mission type. (type:uint8_t, values:MAV_MISSION_TYPE)
+        opaque_id                 : Id of current on-vehicle mission, fence, or rally point plan (on download from vehicle).
+        This field is used when downloading a plan from a vehicle to a GCS.
+        0 on upload to the vehicle from GCS.
+        0 if plan ids are not supported.
+        The current on-vehicle plan ids are streamed in `MISSION_CURRENT`, allowing a GCS to determine if any part of the plan has changed and needs to be re-uploaded.
+        The ids are recalculated by the vehicle when any part of the on-vehicle plan changes (when a new plan is uploaded, the vehicle returns the new id to the GCS in MISSION_ACK). (type:uint32_t)
 
         """
-        return MAVLink_mission_count_message(target_system, target_component, count, mission_type)
+        return MAVLink_mission_count_message(target_system, target_component, count, mission_type, opaque_id)
 
-    def mission_count_send(self, target_system: int, target_component: int, count: int, mission_type: int = 0, force_mavlink1: bool = False) -> None:
+    def mission_count_send(self, target_system: int, target_component: int, count: int, mission_type: int = 0, opaque_id: int = 0, force_mavlink1: bool = False) -> None:
         """
         This message is emitted as response to MISSION_REQUEST_LIST by the MAV
         and to initiate a write transaction. The GCS can then request
@@ -18477,9 +19777,15 @@ class MAVLink(object):
         target_component          : Component ID (type:uint8_t)
         count                     : Number of mission items in the sequence (type:uint16_t)
         mission_type              : Mission type. (type:uint8_t, values:MAV_MISSION_TYPE)
+        opaque_id                 : Id of current on-vehicle mission, fence, or rally point plan (on download from vehicle).
+        This field is used when downloading a plan from a vehicle to a GCS.
+        0 on upload to the vehicle from GCS.
+        0 if plan ids are not supported.
+        The current on-vehicle plan ids are streamed in `MISSION_CURRENT`, allowing a GCS to determine if any part of the plan has changed and needs to be re-uploaded.
+        The ids are recalculated by the vehicle when any part of the on-vehicle plan changes (when a new plan is uploaded, the vehicle returns the new id to the GCS in MISSION_ACK). (type:uint32_t)
 
         """
-        self.send(self.mission_count_encode(target_system, target_component, count, mission_type), force_mavlink1=force_mavlink1)
+        self.send(self.mission_count_encode(target_system, target_component, count, mission_type, opaque_id), force_mavlink1=force_mavlink1)
 
     def mission_clear_all_encode(self, target_system: int, target_component: int, mission_type: int = 0) -> MAVLink_mission_clear_all_message:
         """
@@ -18525,7 +19831,7 @@ class MAVLink(object):
         """
         self.send(self.mission_item_reached_encode(seq), force_mavlink1=force_mavlink1)
 
-    def mission_ack_encode(self, target_system: int, target_component: int, type: int, mission_type: int = 0) -> MAVLink_mission_ack_message:
+    def mission_ack_encode(self, target_system: int, target_component: int, type: int, mission_type: int = 0, opaque_id: int = 0) -> MAVLink_mission_ack_message:
         """
         Acknowledgment message during waypoint handling. The type field states
         if this message is a positive ack (type=0) or if an error
@@ -18535,11 +19841,17 @@ class MAVLink(object):
         target_component          : Component ID (type:uint8_t)
         type                      : Mission result. (type:uint8_t, values:MAV_MISSION_RESULT)
         mission_type              : Mission type. (type:uint8_t, values:MAV_MISSION_TYPE)
+        opaque_id                 : Id of new on-vehicle mission, fence, or rally point plan (on upload to vehicle).
+        The id is calculated and returned by a vehicle when a new plan is uploaded by a GCS.
+        The only requirement on the id is that it must change when there is any change to the on-vehicle plan type (there is no requirement that the id be globally unique).
+        0 on download from the vehicle to the GCS (on download the ID is set in MISSION_COUNT).
+        0 if plan ids are not supported.
+        The current on-vehicle plan ids are streamed in `MISSION_CURRENT`, allowing a GCS to determine if any part of the plan has changed and needs to be re-uploaded. (type:uint32_t)
 
         """
-        return MAVLink_mission_ack_message(target_system, target_component, type, mission_type)
+        return MAVLink_mission_ack_message(target_system, target_component, type, mission_type, opaque_id)
 
-    def mission_ack_send(self, target_system: int, target_component: int, type: int, mission_type: int = 0, force_mavlink1: bool = False) -> None:
+    def mission_ack_send(self, target_system: int, target_component: int, type: int, mission_type: int = 0, opaque_id: int = 0, force_mavlink1: bool = False) -> None:
         """
         Acknowledgment message during waypoint handling. The type field states
         if this message is a positive ack (type=0) or if an error
@@ -18549,9 +19861,15 @@ class MAVLink(object):
         target_component          : Component ID (type:uint8_t)
         type                      : Mission result. (type:uint8_t, values:MAV_MISSION_RESULT)
         mission_type              : Mission type. (type:uint8_t, values:MAV_MISSION_TYPE)
+        opaque_id                 : Id of new on-vehicle mission, fence, or rally point plan (on upload to vehicle).
+        The id is calculated and returned by a vehicle when a new plan is uploaded by a GCS.
+        The only requirement on the id is that it must change when there is any change to the on-vehicle plan type (there is no requirement that the id be globally unique).
+        0 on download from the vehicle to the GCS (on download the ID is set in MISSION_COUNT).
+        0 if plan ids are not supported.
+        The current on-vehicle plan ids are streamed in `MISSION_CURRENT`, allowing a GCS to determine if any part of the plan has changed and needs to be re-uploaded. (type:uint32_t)
 
         """
-        self.send(self.mission_ack_encode(target_system, target_component, type, mission_type), force_mavlink1=force_mavlink1)
+        self.send(self.mission_ack_encode(target_system, target_component, type, mission_type, opaque_id), force_mavlink1=force_mavlink1)
 
     def set_gps_global_origin_encode(self, target_system: int, latitude: int, longitude: int, altitude: int, time_usec: int = 0) -> MAVLink_set_gps_global_origin_message:
         """
@@ -18943,7 +20261,7 @@ class MAVLink(object):
         chan16_raw                : RC channel 16 value. [us] (type:uint16_t)
         chan17_raw                : RC channel 17 value. [us] (type:uint16_t)
         chan18_raw                : RC channel 18 value. [us] (type:uint16_t)
-        rssi                      : Receive signal strength indicator in device-dependent units/scale. Values: [0-254], 255: invalid/unknown. (type:uint8_t)
+        rssi                      : Receive signal strength indicator in device-dependent units/scale. Values: [0-254], UINT8_MAX: invalid/unknown. (type:uint8_t)
 
         """
         return MAVLink_rc_channels_message(time_boot_ms, chancount, chan1_raw, chan2_raw, chan3_raw, chan4_raw, chan5_raw, chan6_raw, chan7_raw, chan8_raw, chan9_raw, chan10_raw, chan11_raw, chan12_raw, chan13_raw, chan14_raw, chan15_raw, chan16_raw, chan17_raw, chan18_raw, rssi)
@@ -18976,7 +20294,7 @@ class MAVLink(object):
         chan16_raw                : RC channel 16 value. [us] (type:uint16_t)
         chan17_raw                : RC channel 17 value. [us] (type:uint16_t)
         chan18_raw                : RC channel 18 value. [us] (type:uint16_t)
-        rssi                      : Receive signal strength indicator in device-dependent units/scale. Values: [0-254], 255: invalid/unknown. (type:uint8_t)
+        rssi                      : Receive signal strength indicator in device-dependent units/scale. Values: [0-254], UINT8_MAX: invalid/unknown. (type:uint8_t)
 
         """
         self.send(self.rc_channels_encode(time_boot_ms, chancount, chan1_raw, chan2_raw, chan3_raw, chan4_raw, chan5_raw, chan6_raw, chan7_raw, chan8_raw, chan9_raw, chan10_raw, chan11_raw, chan12_raw, chan13_raw, chan14_raw, chan15_raw, chan16_raw, chan17_raw, chan18_raw, rssi), force_mavlink1=force_mavlink1)
@@ -19031,18 +20349,18 @@ class MAVLink(object):
 
     def manual_control_encode(self, target: int, x: int, y: int, z: int, r: int, buttons: int, buttons2: int = 0, enabled_extensions: int = 0, s: int = 0, t: int = 0, aux1: int = 0, aux2: int = 0, aux3: int = 0, aux4: int = 0, aux5: int = 0, aux6: int = 0) -> MAVLink_manual_control_message:
         """
-        This message provides an API for manually controlling the vehicle
-        using standard joystick axes nomenclature, along with a
-        joystick-like input device. Unused axes can be disabled and
-        buttons states are transmitted as individual on/off bits of a
-        bitmask
+        Manual (joystick) control message.         This message represents
+        movement axes and button using standard joystick axes
+        nomenclature. Unused axes can be disabled and buttons states
+        are transmitted as individual on/off bits of a bitmask. For
+        more information see https://mavlink.io/en/manual_control.html
 
         target                    : The system to be controlled. (type:uint8_t)
         x                         : X-axis, normalized to the range [-1000,1000]. A value of INT16_MAX indicates that this axis is invalid. Generally corresponds to forward(1000)-backward(-1000) movement on a joystick and the pitch of a vehicle. (type:int16_t)
         y                         : Y-axis, normalized to the range [-1000,1000]. A value of INT16_MAX indicates that this axis is invalid. Generally corresponds to left(-1000)-right(1000) movement on a joystick and the roll of a vehicle. (type:int16_t)
         z                         : Z-axis, normalized to the range [-1000,1000]. A value of INT16_MAX indicates that this axis is invalid. Generally corresponds to a separate slider movement with maximum being 1000 and minimum being -1000 on a joystick and the thrust of a vehicle. Positive values are positive thrust, negative values are negative thrust. (type:int16_t)
-        r                         : R-axis, normalized to the range [-1000,1000]. A value of INT16_MAX indicates that this axis is invalid. Generally corresponds to a twisting of the joystick, with counter-clockwise being 1000 and clockwise being -1000, and the yaw of a vehicle. (type:int16_t)
-        buttons                   : A bitfield corresponding to the joystick buttons' current state, 1 for pressed, 0 for released. The lowest bit corresponds to Button 1. (type:uint16_t)
+        r                         : R-axis, normalized to the range [-1000,1000]. A value of INT16_MAX indicates that this axis is invalid. Generally corresponds to a twisting of the joystick, with clockwise being 1000 and counter-clockwise being -1000, and the yaw of a vehicle. (type:int16_t)
+        buttons                   : A bitfield corresponding to the joystick buttons' 0-15 current state, 1 for pressed, 0 for released. The lowest bit corresponds to Button 1. (type:uint16_t)
         buttons2                  : A bitfield corresponding to the joystick buttons' 16-31 current state, 1 for pressed, 0 for released. The lowest bit corresponds to Button 16. (type:uint16_t)
         enabled_extensions        : Set bits to 1 to indicate which of the following extension fields contain valid data: bit 0: pitch, bit 1: roll, bit 2: aux1, bit 3: aux2, bit 4: aux3, bit 5: aux4, bit 6: aux5, bit 7: aux6 (type:uint8_t)
         s                         : Pitch-only-axis, normalized to the range [-1000,1000]. Generally corresponds to pitch on vehicles with additional degrees of freedom. Valid if bit 0 of enabled_extensions field is set. Set to 0 if invalid. (type:int16_t)
@@ -19059,18 +20377,18 @@ class MAVLink(object):
 
     def manual_control_send(self, target: int, x: int, y: int, z: int, r: int, buttons: int, buttons2: int = 0, enabled_extensions: int = 0, s: int = 0, t: int = 0, aux1: int = 0, aux2: int = 0, aux3: int = 0, aux4: int = 0, aux5: int = 0, aux6: int = 0, force_mavlink1: bool = False) -> None:
         """
-        This message provides an API for manually controlling the vehicle
-        using standard joystick axes nomenclature, along with a
-        joystick-like input device. Unused axes can be disabled and
-        buttons states are transmitted as individual on/off bits of a
-        bitmask
+        Manual (joystick) control message.         This message represents
+        movement axes and button using standard joystick axes
+        nomenclature. Unused axes can be disabled and buttons states
+        are transmitted as individual on/off bits of a bitmask. For
+        more information see https://mavlink.io/en/manual_control.html
 
         target                    : The system to be controlled. (type:uint8_t)
         x                         : X-axis, normalized to the range [-1000,1000]. A value of INT16_MAX indicates that this axis is invalid. Generally corresponds to forward(1000)-backward(-1000) movement on a joystick and the pitch of a vehicle. (type:int16_t)
         y                         : Y-axis, normalized to the range [-1000,1000]. A value of INT16_MAX indicates that this axis is invalid. Generally corresponds to left(-1000)-right(1000) movement on a joystick and the roll of a vehicle. (type:int16_t)
         z                         : Z-axis, normalized to the range [-1000,1000]. A value of INT16_MAX indicates that this axis is invalid. Generally corresponds to a separate slider movement with maximum being 1000 and minimum being -1000 on a joystick and the thrust of a vehicle. Positive values are positive thrust, negative values are negative thrust. (type:int16_t)
-        r                         : R-axis, normalized to the range [-1000,1000]. A value of INT16_MAX indicates that this axis is invalid. Generally corresponds to a twisting of the joystick, with counter-clockwise being 1000 and clockwise being -1000, and the yaw of a vehicle. (type:int16_t)
-        buttons                   : A bitfield corresponding to the joystick buttons' current state, 1 for pressed, 0 for released. The lowest bit corresponds to Button 1. (type:uint16_t)
+        r                         : R-axis, normalized to the range [-1000,1000]. A value of INT16_MAX indicates that this axis is invalid. Generally corresponds to a twisting of the joystick, with clockwise being 1000 and counter-clockwise being -1000, and the yaw of a vehicle. (type:int16_t)
+        buttons                   : A bitfield corresponding to the joystick buttons' 0-15 current state, 1 for pressed, 0 for released. The lowest bit corresponds to Button 1. (type:uint16_t)
         buttons2                  : A bitfield corresponding to the joystick buttons' 16-31 current state, 1 for pressed, 0 for released. The lowest bit corresponds to Button 16. (type:uint16_t)
         enabled_extensions        : Set bits to 1 to indicate which of the following extension fields contain valid data: bit 0: pitch, bit 1: roll, bit 2: aux1, bit 3: aux2, bit 4: aux3, bit 5: aux4, bit 6: aux5, bit 7: aux6 (type:uint8_t)
         s                         : Pitch-only-axis, normalized to the range [-1000,1000]. Generally corresponds to pitch on vehicles with additional degrees of freedom. Valid if bit 0 of enabled_extensions field is set. Set to 0 if invalid. (type:int16_t)
@@ -19245,9 +20563,19 @@ class MAVLink(object):
 
     def command_int_encode(self, target_system: int, target_component: int, frame: int, command: int, current: int, autocontinue: int, param1: float, param2: float, param3: float, param4: float, x: int, y: int, z: float) -> MAVLink_command_int_message:
         """
-        Message encoding a command with parameters as scaled integers. Scaling
-        depends on the actual command value. The command microservice
-        is documented at https://mavlink.io/en/services/command.html
+        Send a command with up to seven parameters to the MAV, where params 5
+        and 6 are integers and the other values are floats. This is
+        preferred over COMMAND_LONG as it allows the MAV_FRAME to be
+        specified for interpreting positional information, such as
+        altitude. COMMAND_INT is also preferred when sending latitude
+        and longitude data in params 5 and 6, as it allows for greater
+        precision. Param 5 and 6 encode positional data as scaled
+        integers, where the scaling depends on the actual command
+        value. NaN or INT32_MAX may be used in float/integer params
+        (respectively) to indicate optional/default values (e.g. to
+        use the component's current latitude, yaw rather than a
+        specific value). The command microservice is documented at
+        https://mavlink.io/en/services/command.html
 
         target_system             : System ID (type:uint8_t)
         target_component          : Component ID (type:uint8_t)
@@ -19268,9 +20596,19 @@ class MAVLink(object):
 
     def command_int_send(self, target_system: int, target_component: int, frame: int, command: int, current: int, autocontinue: int, param1: float, param2: float, param3: float, param4: float, x: int, y: int, z: float, force_mavlink1: bool = False) -> None:
         """
-        Message encoding a command with parameters as scaled integers. Scaling
-        depends on the actual command value. The command microservice
-        is documented at https://mavlink.io/en/services/command.html
+        Send a command with up to seven parameters to the MAV, where params 5
+        and 6 are integers and the other values are floats. This is
+        preferred over COMMAND_LONG as it allows the MAV_FRAME to be
+        specified for interpreting positional information, such as
+        altitude. COMMAND_INT is also preferred when sending latitude
+        and longitude data in params 5 and 6, as it allows for greater
+        precision. Param 5 and 6 encode positional data as scaled
+        integers, where the scaling depends on the actual command
+        value. NaN or INT32_MAX may be used in float/integer params
+        (respectively) to indicate optional/default values (e.g. to
+        use the component's current latitude, yaw rather than a
+        specific value). The command microservice is documented at
+        https://mavlink.io/en/services/command.html
 
         target_system             : System ID (type:uint8_t)
         target_component          : Component ID (type:uint8_t)
@@ -19347,10 +20685,10 @@ class MAVLink(object):
 
         command                   : Command ID (of acknowledged command). (type:uint16_t, values:MAV_CMD)
         result                    : Result of command. (type:uint8_t, values:MAV_RESULT)
-        progress                  : Also used as result_param1, it can be set with a enum containing the errors reasons of why the command was denied or the progress percentage or 255 if unknown the progress when result is MAV_RESULT_IN_PROGRESS. (type:uint8_t)
-        result_param2             : Additional parameter of the result, example: which parameter of MAV_CMD_NAV_WAYPOINT caused it to be denied. (type:int32_t)
-        target_system             : System which requested the command to be executed (type:uint8_t)
-        target_component          : Component which requested the command to be executed (type:uint8_t)
+        progress                  : The progress percentage when result is MAV_RESULT_IN_PROGRESS. Values: [0-100], or UINT8_MAX if the progress is unknown. [%] (type:uint8_t)
+        result_param2             : Additional result information. Can be set with a command-specific enum containing command-specific error reasons for why the command might be denied. If used, the associated enum must be documented in the corresponding MAV_CMD (this enum should have a 0 value to indicate "unused" or "unknown"). (type:int32_t)
+        target_system             : System ID of the target recipient. This is the ID of the system that sent the command for which this COMMAND_ACK is an acknowledgement. (type:uint8_t)
+        target_component          : Component ID of the target recipient. This is the ID of the system that sent the command for which this COMMAND_ACK is an acknowledgement. (type:uint8_t)
 
         """
         return MAVLink_command_ack_message(command, result, progress, result_param2, target_system, target_component)
@@ -19363,13 +20701,49 @@ class MAVLink(object):
 
         command                   : Command ID (of acknowledged command). (type:uint16_t, values:MAV_CMD)
         result                    : Result of command. (type:uint8_t, values:MAV_RESULT)
-        progress                  : Also used as result_param1, it can be set with a enum containing the errors reasons of why the command was denied or the progress percentage or 255 if unknown the progress when result is MAV_RESULT_IN_PROGRESS. (type:uint8_t)
-        result_param2             : Additional parameter of the result, example: which parameter of MAV_CMD_NAV_WAYPOINT caused it to be denied. (type:int32_t)
-        target_system             : System which requested the command to be executed (type:uint8_t)
-        target_component          : Component which requested the command to be executed (type:uint8_t)
+        progress                  : The progress percentage when result is MAV_RESULT_IN_PROGRESS. Values: [0-100], or UINT8_MAX if the progress is unknown. [%] (type:uint8_t)
+        result_param2             : Additional result information. Can be set with a command-specific enum containing command-specific error reasons for why the command might be denied. If used, the associated enum must be documented in the corresponding MAV_CMD (this enum should have a 0 value to indicate "unused" or "unknown"). (type:int32_t)
+        target_system             : System ID of the target recipient. This is the ID of the system that sent the command for which this COMMAND_ACK is an acknowledgement. (type:uint8_t)
+        target_component          : Component ID of the target recipient. This is the ID of the system that sent the command for which this COMMAND_ACK is an acknowledgement. (type:uint8_t)
 
         """
         self.send(self.command_ack_encode(command, result, progress, result_param2, target_system, target_component), force_mavlink1=force_mavlink1)
+
+    def command_cancel_encode(self, target_system: int, target_component: int, command: int) -> MAVLink_command_cancel_message:
+        """
+        Cancel a long running command. The target system should respond with a
+        COMMAND_ACK to the original command with
+        result=MAV_RESULT_CANCELLED if the long running process was
+        cancelled. If it has already completed, the cancel action can
+        be ignored. The cancel action can be retried until some sort
+        of acknowledgement to the original command has been received.
+        The command microservice is documented at
+        https://mavlink.io/en/services/command.html
+
+        target_system             : System executing long running command. Should not be broadcast (0). (type:uint8_t)
+        target_component          : Component executing long running command. (type:uint8_t)
+        command                   : Command ID (of command to cancel). (type:uint16_t, values:MAV_CMD)
+
+        """
+        return MAVLink_command_cancel_message(target_system, target_component, command)
+
+    def command_cancel_send(self, target_system: int, target_component: int, command: int, force_mavlink1: bool = False) -> None:
+        """
+        Cancel a long running command. The target system should respond with a
+        COMMAND_ACK to the original command with
+        result=MAV_RESULT_CANCELLED if the long running process was
+        cancelled. If it has already completed, the cancel action can
+        be ignored. The cancel action can be retried until some sort
+        of acknowledgement to the original command has been received.
+        The command microservice is documented at
+        https://mavlink.io/en/services/command.html
+
+        target_system             : System executing long running command. Should not be broadcast (0). (type:uint8_t)
+        target_component          : Component executing long running command. (type:uint8_t)
+        command                   : Command ID (of command to cancel). (type:uint16_t, values:MAV_CMD)
+
+        """
+        self.send(self.command_cancel_encode(target_system, target_component, command), force_mavlink1=force_mavlink1)
 
     def manual_setpoint_encode(self, time_boot_ms: int, roll: float, pitch: float, yaw: float, thrust: float, mode_switch: int, manual_override_switch: int) -> MAVLink_manual_setpoint_message:
         """
@@ -19401,7 +20775,7 @@ class MAVLink(object):
         """
         self.send(self.manual_setpoint_encode(time_boot_ms, roll, pitch, yaw, thrust, mode_switch, manual_override_switch), force_mavlink1=force_mavlink1)
 
-    def set_attitude_target_encode(self, time_boot_ms: int, target_system: int, target_component: int, type_mask: int, q: Sequence[float], body_roll_rate: float, body_pitch_rate: float, body_yaw_rate: float, thrust: float) -> MAVLink_set_attitude_target_message:
+    def set_attitude_target_encode(self, time_boot_ms: int, target_system: int, target_component: int, type_mask: int, q: Sequence[float], body_roll_rate: float, body_pitch_rate: float, body_yaw_rate: float, thrust: float, thrust_body: Sequence[float] = (0, 0, 0)) -> MAVLink_set_attitude_target_message:
         """
         Sets a desired vehicle attitude. Used by an external controller to
         command the vehicle (manual controller or other system).
@@ -19410,16 +20784,17 @@ class MAVLink(object):
         target_system             : System ID (type:uint8_t)
         target_component          : Component ID (type:uint8_t)
         type_mask                 : Bitmap to indicate which dimensions should be ignored by the vehicle. (type:uint8_t, values:ATTITUDE_TARGET_TYPEMASK)
-        q                         : Attitude quaternion (w, x, y, z order, zero-rotation is 1, 0, 0, 0) (type:float)
+        q                         : Attitude quaternion (w, x, y, z order, zero-rotation is 1, 0, 0, 0) from MAV_FRAME_LOCAL_NED to MAV_FRAME_BODY_FRD (type:float)
         body_roll_rate            : Body roll rate [rad/s] (type:float)
         body_pitch_rate           : Body pitch rate [rad/s] (type:float)
         body_yaw_rate             : Body yaw rate [rad/s] (type:float)
         thrust                    : Collective thrust, normalized to 0 .. 1 (-1 .. 1 for vehicles capable of reverse thrust) (type:float)
+        thrust_body               : 3D thrust setpoint in the body NED frame, normalized to -1 .. 1 (type:float)
 
         """
-        return MAVLink_set_attitude_target_message(time_boot_ms, target_system, target_component, type_mask, q, body_roll_rate, body_pitch_rate, body_yaw_rate, thrust)
+        return MAVLink_set_attitude_target_message(time_boot_ms, target_system, target_component, type_mask, q, body_roll_rate, body_pitch_rate, body_yaw_rate, thrust, thrust_body)
 
-    def set_attitude_target_send(self, time_boot_ms: int, target_system: int, target_component: int, type_mask: int, q: Sequence[float], body_roll_rate: float, body_pitch_rate: float, body_yaw_rate: float, thrust: float, force_mavlink1: bool = False) -> None:
+    def set_attitude_target_send(self, time_boot_ms: int, target_system: int, target_component: int, type_mask: int, q: Sequence[float], body_roll_rate: float, body_pitch_rate: float, body_yaw_rate: float, thrust: float, thrust_body: Sequence[float] = (0, 0, 0), force_mavlink1: bool = False) -> None:
         """
         Sets a desired vehicle attitude. Used by an external controller to
         command the vehicle (manual controller or other system).
@@ -19428,14 +20803,15 @@ class MAVLink(object):
         target_system             : System ID (type:uint8_t)
         target_component          : Component ID (type:uint8_t)
         type_mask                 : Bitmap to indicate which dimensions should be ignored by the vehicle. (type:uint8_t, values:ATTITUDE_TARGET_TYPEMASK)
-        q                         : Attitude quaternion (w, x, y, z order, zero-rotation is 1, 0, 0, 0) (type:float)
+        q                         : Attitude quaternion (w, x, y, z order, zero-rotation is 1, 0, 0, 0) from MAV_FRAME_LOCAL_NED to MAV_FRAME_BODY_FRD (type:float)
         body_roll_rate            : Body roll rate [rad/s] (type:float)
         body_pitch_rate           : Body pitch rate [rad/s] (type:float)
         body_yaw_rate             : Body yaw rate [rad/s] (type:float)
         thrust                    : Collective thrust, normalized to 0 .. 1 (-1 .. 1 for vehicles capable of reverse thrust) (type:float)
+        thrust_body               : 3D thrust setpoint in the body NED frame, normalized to -1 .. 1 (type:float)
 
         """
-        self.send(self.set_attitude_target_encode(time_boot_ms, target_system, target_component, type_mask, q, body_roll_rate, body_pitch_rate, body_yaw_rate, thrust), force_mavlink1=force_mavlink1)
+        self.send(self.set_attitude_target_encode(time_boot_ms, target_system, target_component, type_mask, q, body_roll_rate, body_pitch_rate, body_yaw_rate, thrust, thrust_body), force_mavlink1=force_mavlink1)
 
     def attitude_target_encode(self, time_boot_ms: int, type_mask: int, q: Sequence[float], body_roll_rate: float, body_pitch_rate: float, body_yaw_rate: float, thrust: float) -> MAVLink_attitude_target_message:
         """
@@ -19889,8 +21265,8 @@ class MAVLink(object):
 
         time_usec                 : Timestamp (UNIX Epoch time or time since system boot). The receiving end can infer timestamp format (since 1.1.1970 or since system boot) by checking for the magnitude of the number. [us] (type:uint64_t)
         sensor_id                 : Sensor ID (type:uint8_t)
-        flow_x                    : Flow rate around X-axis (deprecated; use flow_rate_x) [rad/s] (type:int16_t)
-        flow_y                    : Flow rate around Y-axis (deprecated; use flow_rate_y) [rad/s] (type:int16_t)
+        flow_x                    : Flow in x-sensor direction [dpix] (type:int16_t)
+        flow_y                    : Flow in y-sensor direction [dpix] (type:int16_t)
         flow_comp_m_x             : Flow in x-sensor direction, angular-speed compensated [m/s] (type:float)
         flow_comp_m_y             : Flow in y-sensor direction, angular-speed compensated [m/s] (type:float)
         quality                   : Optical flow quality / confidence. 0: bad, 255: maximum quality (type:uint8_t)
@@ -19907,8 +21283,8 @@ class MAVLink(object):
 
         time_usec                 : Timestamp (UNIX Epoch time or time since system boot). The receiving end can infer timestamp format (since 1.1.1970 or since system boot) by checking for the magnitude of the number. [us] (type:uint64_t)
         sensor_id                 : Sensor ID (type:uint8_t)
-        flow_x                    : Flow rate around X-axis (deprecated; use flow_rate_x) [rad/s] (type:int16_t)
-        flow_y                    : Flow rate around Y-axis (deprecated; use flow_rate_y) [rad/s] (type:int16_t)
+        flow_x                    : Flow in x-sensor direction [dpix] (type:int16_t)
+        flow_y                    : Flow in y-sensor direction [dpix] (type:int16_t)
         flow_comp_m_x             : Flow in x-sensor direction, angular-speed compensated [m/s] (type:float)
         flow_comp_m_y             : Flow in y-sensor direction, angular-speed compensated [m/s] (type:float)
         quality                   : Optical flow quality / confidence. 0: bad, 255: maximum quality (type:uint8_t)
@@ -20285,7 +21661,7 @@ class MAVLink(object):
         target_network            : Network ID (0 for broadcast) (type:uint8_t)
         target_system             : System ID (0 for broadcast) (type:uint8_t)
         target_component          : Component ID (0 for broadcast) (type:uint8_t)
-        payload                   : Variable length payload. The length is defined by the remaining message length when subtracting the header and other fields. The content/format of this block is defined in https://mavlink.io/en/services/ftp.html. (type:uint8_t)
+        payload                   : Variable length payload. The content/format of this block is defined in https://mavlink.io/en/services/ftp.html. The length is defined by the remaining message length when subtracting the header and other fields. See also MAV_FTP_OPCODE and MAV_FTP_ERR. (type:uint8_t)
 
         """
         return MAVLink_file_transfer_protocol_message(target_network, target_system, target_component, payload)
@@ -20298,12 +21674,12 @@ class MAVLink(object):
         target_network            : Network ID (0 for broadcast) (type:uint8_t)
         target_system             : System ID (0 for broadcast) (type:uint8_t)
         target_component          : Component ID (0 for broadcast) (type:uint8_t)
-        payload                   : Variable length payload. The length is defined by the remaining message length when subtracting the header and other fields. The content/format of this block is defined in https://mavlink.io/en/services/ftp.html. (type:uint8_t)
+        payload                   : Variable length payload. The content/format of this block is defined in https://mavlink.io/en/services/ftp.html. The length is defined by the remaining message length when subtracting the header and other fields. See also MAV_FTP_OPCODE and MAV_FTP_ERR. (type:uint8_t)
 
         """
         self.send(self.file_transfer_protocol_encode(target_network, target_system, target_component, payload), force_mavlink1=force_mavlink1)
 
-    def timesync_encode(self, tc1: int, ts1: int) -> MAVLink_timesync_message:
+    def timesync_encode(self, tc1: int, ts1: int, target_system: int = 0, target_component: int = 0) -> MAVLink_timesync_message:
         """
         Time synchronization message.         The message is used for both
         timesync requests and responses.         The request is sent
@@ -20328,11 +21704,13 @@ class MAVLink(object):
 
         tc1                       : Time sync timestamp 1. Syncing: 0. Responding: Timestamp of responding component. [ns] (type:int64_t)
         ts1                       : Time sync timestamp 2. Timestamp of syncing component (mirrored in response). [ns] (type:int64_t)
+        target_system             : Target system id. Request: 0 (broadcast) or id of specific system. Response must contain system id of the requesting component. (type:uint8_t)
+        target_component          : Target component id. Request: 0 (broadcast) or id of specific component. Response must contain component id of the requesting component. (type:uint8_t)
 
         """
-        return MAVLink_timesync_message(tc1, ts1)
+        return MAVLink_timesync_message(tc1, ts1, target_system, target_component)
 
-    def timesync_send(self, tc1: int, ts1: int, force_mavlink1: bool = False) -> None:
+    def timesync_send(self, tc1: int, ts1: int, target_system: int = 0, target_component: int = 0, force_mavlink1: bool = False) -> None:
         """
         Time synchronization message.         The message is used for both
         timesync requests and responses.         The request is sent
@@ -20357,9 +21735,11 @@ class MAVLink(object):
 
         tc1                       : Time sync timestamp 1. Syncing: 0. Responding: Timestamp of responding component. [ns] (type:int64_t)
         ts1                       : Time sync timestamp 2. Timestamp of syncing component (mirrored in response). [ns] (type:int64_t)
+        target_system             : Target system id. Request: 0 (broadcast) or id of specific system. Response must contain system id of the requesting component. (type:uint8_t)
+        target_component          : Target component id. Request: 0 (broadcast) or id of specific component. Response must contain component id of the requesting component. (type:uint8_t)
 
         """
-        self.send(self.timesync_encode(tc1, ts1), force_mavlink1=force_mavlink1)
+        self.send(self.timesync_encode(tc1, ts1, target_system, target_component), force_mavlink1=force_mavlink1)
 
     def camera_trigger_encode(self, time_usec: int, seq: int) -> MAVLink_camera_trigger_message:
         """
@@ -20815,7 +22195,7 @@ class MAVLink(object):
         """
         self.send(self.power_status_encode(Vcc, Vservo, flags), force_mavlink1=force_mavlink1)
 
-    def serial_control_encode(self, device: int, flags: int, timeout: int, baudrate: int, count: int, data: Sequence[int]) -> MAVLink_serial_control_message:
+    def serial_control_encode(self, device: int, flags: int, timeout: int, baudrate: int, count: int, data: Sequence[int], target_system: int = 0, target_component: int = 0) -> MAVLink_serial_control_message:
         """
         Control a serial port. This can be used for raw access to an onboard
         serial peripheral such as a GPS or telemetry radio. It is
@@ -20829,11 +22209,13 @@ class MAVLink(object):
         baudrate                  : Baudrate of transfer. Zero means no change. [bits/s] (type:uint32_t)
         count                     : how many bytes in this transfer [bytes] (type:uint8_t)
         data                      : serial data (type:uint8_t)
+        target_system             : System ID (type:uint8_t)
+        target_component          : Component ID (type:uint8_t)
 
         """
-        return MAVLink_serial_control_message(device, flags, timeout, baudrate, count, data)
+        return MAVLink_serial_control_message(device, flags, timeout, baudrate, count, data, target_system, target_component)
 
-    def serial_control_send(self, device: int, flags: int, timeout: int, baudrate: int, count: int, data: Sequence[int], force_mavlink1: bool = False) -> None:
+    def serial_control_send(self, device: int, flags: int, timeout: int, baudrate: int, count: int, data: Sequence[int], target_system: int = 0, target_component: int = 0, force_mavlink1: bool = False) -> None:
         """
         Control a serial port. This can be used for raw access to an onboard
         serial peripheral such as a GPS or telemetry radio. It is
@@ -20847,9 +22229,11 @@ class MAVLink(object):
         baudrate                  : Baudrate of transfer. Zero means no change. [bits/s] (type:uint32_t)
         count                     : how many bytes in this transfer [bytes] (type:uint8_t)
         data                      : serial data (type:uint8_t)
+        target_system             : System ID (type:uint8_t)
+        target_component          : Component ID (type:uint8_t)
 
         """
-        self.send(self.serial_control_encode(device, flags, timeout, baudrate, count, data), force_mavlink1=force_mavlink1)
+        self.send(self.serial_control_encode(device, flags, timeout, baudrate, count, data, target_system, target_component), force_mavlink1=force_mavlink1)
 
     def gps_rtk_encode(self, time_last_baseline_ms: int, rtk_receiver_id: int, wn: int, tow: int, rtk_health: int, rtk_rate: int, nsats: int, baseline_coords_type: int, baseline_a_mm: int, baseline_b_mm: int, baseline_c_mm: int, accuracy: int, iar_num_hypotheses: int) -> MAVLink_gps_rtk_message:
         """
@@ -21388,7 +22772,7 @@ class MAVLink(object):
         alt                       : Altitude (MSL) [m] (type:float)
         vel                       : target velocity (0,0,0) for unknown [m/s] (type:float)
         acc                       : linear target acceleration (0,0,0) for unknown [m/s/s] (type:float)
-        attitude_q                : (1 0 0 0 for unknown) (type:float)
+        attitude_q                : (0 0 0 0 for unknown) (type:float)
         rates                     : (0 0 0 for unknown) (type:float)
         position_cov              : eph epv (type:float)
         custom_state              : button states or switches of a tracker device (type:uint64_t)
@@ -21407,7 +22791,7 @@ class MAVLink(object):
         alt                       : Altitude (MSL) [m] (type:float)
         vel                       : target velocity (0,0,0) for unknown [m/s] (type:float)
         acc                       : linear target acceleration (0,0,0) for unknown [m/s/s] (type:float)
-        attitude_q                : (1 0 0 0 for unknown) (type:float)
+        attitude_q                : (0 0 0 0 for unknown) (type:float)
         rates                     : (0 0 0 for unknown) (type:float)
         position_cov              : eph epv (type:float)
         custom_state              : button states or switches of a tracker device (type:uint64_t)
@@ -21469,14 +22853,16 @@ class MAVLink(object):
 
     def battery_status_encode(self, id: int, battery_function: int, type: int, temperature: int, voltages: Sequence[int], current_battery: int, current_consumed: int, energy_consumed: int, battery_remaining: int, time_remaining: int = 0, charge_state: int = 0, voltages_ext: Sequence[int] = (0, 0, 0, 0), mode: int = 0, fault_bitmask: int = 0) -> MAVLink_battery_status_message:
         """
-        Battery information
+        Battery information. Updates GCS with flight controller battery
+        status. Smart batteries also use this message, but may
+        additionally send BATTERY_INFO.
 
         id                        : Battery ID (type:uint8_t)
         battery_function          : Function of the battery (type:uint8_t, values:MAV_BATTERY_FUNCTION)
         type                      : Type (chemistry) of the battery (type:uint8_t, values:MAV_BATTERY_TYPE)
         temperature               : Temperature of the battery. INT16_MAX for unknown temperature. [cdegC] (type:int16_t)
         voltages                  : Battery voltage of cells 1 to 10 (see voltages_ext for cells 11-14). Cells in this field above the valid cell count for this battery should have the UINT16_MAX value. If individual cell voltages are unknown or not measured for this battery, then the overall battery voltage should be filled in cell 0, with all others set to UINT16_MAX. If the voltage of the battery is greater than (UINT16_MAX - 1), then cell 0 should be set to (UINT16_MAX - 1), and cell 1 to the remaining voltage. This can be extended to multiple cells if the total voltage is greater than 2 * (UINT16_MAX - 1). [mV] (type:uint16_t)
-        current_battery           : Battery current, -1: autopilot does not measure the current. Value may overflow/rollover for very high currents (> 327.67A) [cA] (type:int16_t)
+        current_battery           : Battery current, -1: autopilot does not measure the current [cA] (type:int16_t)
         current_consumed          : Consumed charge, -1: autopilot does not provide consumption estimate [mAh] (type:int32_t)
         energy_consumed           : Consumed energy, -1: autopilot does not provide energy consumption estimate [hJ] (type:int32_t)
         battery_remaining         : Remaining battery energy. Values: [0-100], -1: autopilot does not estimate the remaining battery. [%] (type:int8_t)
@@ -21491,14 +22877,16 @@ class MAVLink(object):
 
     def battery_status_send(self, id: int, battery_function: int, type: int, temperature: int, voltages: Sequence[int], current_battery: int, current_consumed: int, energy_consumed: int, battery_remaining: int, time_remaining: int = 0, charge_state: int = 0, voltages_ext: Sequence[int] = (0, 0, 0, 0), mode: int = 0, fault_bitmask: int = 0, force_mavlink1: bool = False) -> None:
         """
-        Battery information
+        Battery information. Updates GCS with flight controller battery
+        status. Smart batteries also use this message, but may
+        additionally send BATTERY_INFO.
 
         id                        : Battery ID (type:uint8_t)
         battery_function          : Function of the battery (type:uint8_t, values:MAV_BATTERY_FUNCTION)
         type                      : Type (chemistry) of the battery (type:uint8_t, values:MAV_BATTERY_TYPE)
         temperature               : Temperature of the battery. INT16_MAX for unknown temperature. [cdegC] (type:int16_t)
         voltages                  : Battery voltage of cells 1 to 10 (see voltages_ext for cells 11-14). Cells in this field above the valid cell count for this battery should have the UINT16_MAX value. If individual cell voltages are unknown or not measured for this battery, then the overall battery voltage should be filled in cell 0, with all others set to UINT16_MAX. If the voltage of the battery is greater than (UINT16_MAX - 1), then cell 0 should be set to (UINT16_MAX - 1), and cell 1 to the remaining voltage. This can be extended to multiple cells if the total voltage is greater than 2 * (UINT16_MAX - 1). [mV] (type:uint16_t)
-        current_battery           : Battery current, -1: autopilot does not measure the current. Value may overflow/rollover for very high currents (> 327.67A) [cA] (type:int16_t)
+        current_battery           : Battery current, -1: autopilot does not measure the current [cA] (type:int16_t)
         current_consumed          : Consumed charge, -1: autopilot does not provide consumption estimate [mAh] (type:int32_t)
         energy_consumed           : Consumed energy, -1: autopilot does not provide energy consumption estimate [hJ] (type:int32_t)
         battery_remaining         : Remaining battery energy. Values: [0-100], -1: autopilot does not estimate the remaining battery. [%] (type:int8_t)
@@ -21961,7 +23349,7 @@ class MAVLink(object):
         wind_heading              : Wind heading [deg/2] (type:uint8_t)
         eph                       : Maximum error horizontal position since last message [dm] (type:uint8_t)
         epv                       : Maximum error vertical position since last message [dm] (type:uint8_t)
-        temperature_air           : Air temperature from airspeed sensor [degC] (type:int8_t)
+        temperature_air           : Air temperature [degC] (type:int8_t)
         climb_rate                : Maximum climb rate magnitude since last message [dm/s] (type:int8_t)
         battery                   : Battery level (-1 if field not provided). [%] (type:int8_t)
         wp_num                    : Current waypoint number (type:uint16_t)
@@ -21997,7 +23385,7 @@ class MAVLink(object):
         wind_heading              : Wind heading [deg/2] (type:uint8_t)
         eph                       : Maximum error horizontal position since last message [dm] (type:uint8_t)
         epv                       : Maximum error vertical position since last message [dm] (type:uint8_t)
-        temperature_air           : Air temperature from airspeed sensor [degC] (type:int8_t)
+        temperature_air           : Air temperature [degC] (type:int8_t)
         climb_rate                : Maximum climb rate magnitude since last message [dm/s] (type:int8_t)
         battery                   : Battery level (-1 if field not provided). [%] (type:int8_t)
         wp_num                    : Current waypoint number (type:uint16_t)
@@ -22041,26 +23429,31 @@ class MAVLink(object):
 
     def home_position_encode(self, latitude: int, longitude: int, altitude: int, x: float, y: float, z: float, q: Sequence[float], approach_x: float, approach_y: float, approach_z: float, time_usec: int = 0) -> MAVLink_home_position_message:
         """
-        This message can be requested by sending the MAV_CMD_GET_HOME_POSITION
-        command. The position the system will return to and land on.
-        The position is set automatically by the system during the
-        takeoff in case it was not explicitly set by the operator
-        before or after. The global and local positions encode the
-        position in the respective coordinate frames, while the q
-        parameter encodes the orientation of the surface. Under normal
-        conditions it describes the heading and terrain slope, which
-        can be used by the aircraft to adjust the approach. The
-        approach 3D vector describes the point to which the system
-        should fly in normal flight mode and then perform a landing
-        sequence along the vector.
+        Contains the home position.         The home position is the default
+        position that the system will return to and land on.
+        The position must be set automatically by the system during
+        the takeoff, and may also be explicitly set using
+        MAV_CMD_DO_SET_HOME.         The global and local positions
+        encode the position in the respective coordinate frames, while
+        the q parameter encodes the orientation of the surface.
+        Under normal conditions it describes the heading and terrain
+        slope, which can be used by the aircraft to adjust the
+        approach.         The approach 3D vector describes the point
+        to which the system should fly in normal flight mode and then
+        perform a landing sequence along the vector.         Note:
+        this message can be requested by sending the
+        MAV_CMD_REQUEST_MESSAGE with param1=242 (or the deprecated
+        MAV_CMD_GET_HOME_POSITION command).
 
         latitude                  : Latitude (WGS84) [degE7] (type:int32_t)
         longitude                 : Longitude (WGS84) [degE7] (type:int32_t)
         altitude                  : Altitude (MSL). Positive for up. [mm] (type:int32_t)
-        x                         : Local X position of this position in the local coordinate frame [m] (type:float)
-        y                         : Local Y position of this position in the local coordinate frame [m] (type:float)
-        z                         : Local Z position of this position in the local coordinate frame [m] (type:float)
-        q                         : World to surface normal and heading transformation of the takeoff position. Used to indicate the heading and slope of the ground (type:float)
+        x                         : Local X position of this position in the local coordinate frame (NED) [m] (type:float)
+        y                         : Local Y position of this position in the local coordinate frame (NED) [m] (type:float)
+        z                         : Local Z position of this position in the local coordinate frame (NED: positive "down") [m] (type:float)
+        q                         : Quaternion indicating world-to-surface-normal and heading transformation of the takeoff position.
+        Used to indicate the heading and slope of the ground.
+        All fields should be set to NaN if an accurate quaternion for both heading and surface slope cannot be supplied. (type:float)
         approach_x                : Local X position of the end of the approach vector. Multicopters should set this position based on their takeoff path. Grass-landing fixed wing aircraft should set it the same way as multicopters. Runway-landing fixed wing aircraft should set it to the opposite direction of the takeoff, assuming the takeoff happened from the threshold / touchdown zone. [m] (type:float)
         approach_y                : Local Y position of the end of the approach vector. Multicopters should set this position based on their takeoff path. Grass-landing fixed wing aircraft should set it the same way as multicopters. Runway-landing fixed wing aircraft should set it to the opposite direction of the takeoff, assuming the takeoff happened from the threshold / touchdown zone. [m] (type:float)
         approach_z                : Local Z position of the end of the approach vector. Multicopters should set this position based on their takeoff path. Grass-landing fixed wing aircraft should set it the same way as multicopters. Runway-landing fixed wing aircraft should set it to the opposite direction of the takeoff, assuming the takeoff happened from the threshold / touchdown zone. [m] (type:float)
@@ -22071,26 +23464,31 @@ class MAVLink(object):
 
     def home_position_send(self, latitude: int, longitude: int, altitude: int, x: float, y: float, z: float, q: Sequence[float], approach_x: float, approach_y: float, approach_z: float, time_usec: int = 0, force_mavlink1: bool = False) -> None:
         """
-        This message can be requested by sending the MAV_CMD_GET_HOME_POSITION
-        command. The position the system will return to and land on.
-        The position is set automatically by the system during the
-        takeoff in case it was not explicitly set by the operator
-        before or after. The global and local positions encode the
-        position in the respective coordinate frames, while the q
-        parameter encodes the orientation of the surface. Under normal
-        conditions it describes the heading and terrain slope, which
-        can be used by the aircraft to adjust the approach. The
-        approach 3D vector describes the point to which the system
-        should fly in normal flight mode and then perform a landing
-        sequence along the vector.
+        Contains the home position.         The home position is the default
+        position that the system will return to and land on.
+        The position must be set automatically by the system during
+        the takeoff, and may also be explicitly set using
+        MAV_CMD_DO_SET_HOME.         The global and local positions
+        encode the position in the respective coordinate frames, while
+        the q parameter encodes the orientation of the surface.
+        Under normal conditions it describes the heading and terrain
+        slope, which can be used by the aircraft to adjust the
+        approach.         The approach 3D vector describes the point
+        to which the system should fly in normal flight mode and then
+        perform a landing sequence along the vector.         Note:
+        this message can be requested by sending the
+        MAV_CMD_REQUEST_MESSAGE with param1=242 (or the deprecated
+        MAV_CMD_GET_HOME_POSITION command).
 
         latitude                  : Latitude (WGS84) [degE7] (type:int32_t)
         longitude                 : Longitude (WGS84) [degE7] (type:int32_t)
         altitude                  : Altitude (MSL). Positive for up. [mm] (type:int32_t)
-        x                         : Local X position of this position in the local coordinate frame [m] (type:float)
-        y                         : Local Y position of this position in the local coordinate frame [m] (type:float)
-        z                         : Local Z position of this position in the local coordinate frame [m] (type:float)
-        q                         : World to surface normal and heading transformation of the takeoff position. Used to indicate the heading and slope of the ground (type:float)
+        x                         : Local X position of this position in the local coordinate frame (NED) [m] (type:float)
+        y                         : Local Y position of this position in the local coordinate frame (NED) [m] (type:float)
+        z                         : Local Z position of this position in the local coordinate frame (NED: positive "down") [m] (type:float)
+        q                         : Quaternion indicating world-to-surface-normal and heading transformation of the takeoff position.
+        Used to indicate the heading and slope of the ground.
+        All fields should be set to NaN if an accurate quaternion for both heading and surface slope cannot be supplied. (type:float)
         approach_x                : Local X position of the end of the approach vector. Multicopters should set this position based on their takeoff path. Grass-landing fixed wing aircraft should set it the same way as multicopters. Runway-landing fixed wing aircraft should set it to the opposite direction of the takeoff, assuming the takeoff happened from the threshold / touchdown zone. [m] (type:float)
         approach_y                : Local Y position of the end of the approach vector. Multicopters should set this position based on their takeoff path. Grass-landing fixed wing aircraft should set it the same way as multicopters. Runway-landing fixed wing aircraft should set it to the opposite direction of the takeoff, assuming the takeoff happened from the threshold / touchdown zone. [m] (type:float)
         approach_z                : Local Z position of the end of the approach vector. Multicopters should set this position based on their takeoff path. Grass-landing fixed wing aircraft should set it the same way as multicopters. Runway-landing fixed wing aircraft should set it to the opposite direction of the takeoff, assuming the takeoff happened from the threshold / touchdown zone. [m] (type:float)
@@ -22559,7 +23957,7 @@ class MAVLink(object):
         time_boot_ms              : Timestamp (time since system boot). [ms] (type:uint32_t)
         vendor_name               : Name of the camera vendor (type:uint8_t)
         model_name                : Name of the camera model (type:uint8_t)
-        firmware_version          : Version of the camera firmware, encoded as: (Dev & 0xff) << 24 | (Patch & 0xff) << 16 | (Minor & 0xff) << 8 | (Major & 0xff). Use 0 if not known. (type:uint32_t)
+        firmware_version          : Version of the camera firmware, encoded as: `(Dev & 0xff) << 24 + (Patch & 0xff) << 16 + (Minor & 0xff) << 8 + (Major & 0xff)`. Use 0 if not known. (type:uint32_t)
         focal_length              : Focal length. Use NaN if not known. [mm] (type:float)
         sensor_size_h             : Image sensor size horizontal. Use NaN if not known. [mm] (type:float)
         sensor_size_v             : Image sensor size vertical. Use NaN if not known. [mm] (type:float)
@@ -22583,7 +23981,7 @@ class MAVLink(object):
         time_boot_ms              : Timestamp (time since system boot). [ms] (type:uint32_t)
         vendor_name               : Name of the camera vendor (type:uint8_t)
         model_name                : Name of the camera model (type:uint8_t)
-        firmware_version          : Version of the camera firmware, encoded as: (Dev & 0xff) << 24 | (Patch & 0xff) << 16 | (Minor & 0xff) << 8 | (Major & 0xff). Use 0 if not known. (type:uint32_t)
+        firmware_version          : Version of the camera firmware, encoded as: `(Dev & 0xff) << 24 + (Patch & 0xff) << 16 + (Minor & 0xff) << 8 + (Major & 0xff)`. Use 0 if not known. (type:uint32_t)
         focal_length              : Focal length. Use NaN if not known. [mm] (type:float)
         sensor_size_h             : Image sensor size horizontal. Use NaN if not known. [mm] (type:float)
         sensor_size_v             : Image sensor size vertical. Use NaN if not known. [mm] (type:float)
@@ -23283,7 +24681,7 @@ class MAVLink(object):
         """
         self.send(self.gimbal_manager_set_attitude_encode(target_system, target_component, flags, gimbal_device_id, q, angular_velocity_x, angular_velocity_y, angular_velocity_z), force_mavlink1=force_mavlink1)
 
-    def gimbal_device_information_encode(self, time_boot_ms: int, vendor_name: bytes, model_name: bytes, custom_name: bytes, firmware_version: int, hardware_version: int, uid: int, cap_flags: int, custom_cap_flags: int, roll_min: float, roll_max: float, pitch_min: float, pitch_max: float, yaw_min: float, yaw_max: float, gimbal_device_id: int = 0, cap_flags2: int = 0) -> MAVLink_gimbal_device_information_message:
+    def gimbal_device_information_encode(self, time_boot_ms: int, vendor_name: bytes, model_name: bytes, custom_name: bytes, firmware_version: int, hardware_version: int, uid: int, cap_flags: int, custom_cap_flags: int, roll_min: float, roll_max: float, pitch_min: float, pitch_max: float, yaw_min: float, yaw_max: float, gimbal_device_id: int = 0) -> MAVLink_gimbal_device_information_message:
         """
         Information about a low level gimbal. This message should be requested
         by the gimbal manager or a ground station using
@@ -23295,8 +24693,8 @@ class MAVLink(object):
         vendor_name               : Name of the gimbal vendor. (type:char)
         model_name                : Name of the gimbal model. (type:char)
         custom_name               : Custom name of the gimbal given to it by the user. (type:char)
-        firmware_version          : Version of the gimbal firmware, encoded as: (Dev & 0xff) << 24 | (Patch & 0xff) << 16 | (Minor & 0xff) << 8 | (Major & 0xff). (type:uint32_t)
-        hardware_version          : Version of the gimbal hardware, encoded as: (Dev & 0xff) << 24 | (Patch & 0xff) << 16 | (Minor & 0xff) << 8 | (Major & 0xff). (type:uint32_t)
+        firmware_version          : Version of the gimbal firmware, encoded as: `(Dev & 0xff) << 24 + (Patch & 0xff) << 16 + (Minor & 0xff) << 8 + (Major & 0xff)`. (type:uint32_t)
+        hardware_version          : Version of the gimbal hardware, encoded as: `(Dev & 0xff) << 24 + (Patch & 0xff) << 16 + (Minor & 0xff) << 8 + (Major & 0xff)`. (type:uint32_t)
         uid                       : UID of gimbal hardware (0 if unknown). (type:uint64_t)
         cap_flags                 : Bitmap of gimbal capability flags. (type:uint16_t, values:GIMBAL_DEVICE_CAP_FLAGS)
         custom_cap_flags          : Bitmap for use for gimbal-specific capability flags. (type:uint16_t)
@@ -23307,12 +24705,11 @@ class MAVLink(object):
         yaw_min                   : Minimum hardware yaw angle (positive: to the right, negative: to the left). NAN if unknown. [rad] (type:float)
         yaw_max                   : Maximum hardware yaw angle (positive: to the right, negative: to the left). NAN if unknown. [rad] (type:float)
         gimbal_device_id          : This field is to be used if the gimbal manager and the gimbal device are the same component and hence have the same component ID. This field is then set to a number between 1-6. If the component ID is separate, this field is not required and must be set to 0. (type:uint8_t)
-        cap_flags2                : Extended bitmap of gimbal capability flags (32 bit). For backwards compatibility, the lower 16 bits should also be set in cap_flags. Ground stations should prefer this field if non-zero. (type:uint32_t, values:GIMBAL_DEVICE_CAP_FLAGS)
 
         """
-        return MAVLink_gimbal_device_information_message(time_boot_ms, vendor_name, model_name, custom_name, firmware_version, hardware_version, uid, cap_flags, custom_cap_flags, roll_min, roll_max, pitch_min, pitch_max, yaw_min, yaw_max, gimbal_device_id, cap_flags2)
+        return MAVLink_gimbal_device_information_message(time_boot_ms, vendor_name, model_name, custom_name, firmware_version, hardware_version, uid, cap_flags, custom_cap_flags, roll_min, roll_max, pitch_min, pitch_max, yaw_min, yaw_max, gimbal_device_id)
 
-    def gimbal_device_information_send(self, time_boot_ms: int, vendor_name: bytes, model_name: bytes, custom_name: bytes, firmware_version: int, hardware_version: int, uid: int, cap_flags: int, custom_cap_flags: int, roll_min: float, roll_max: float, pitch_min: float, pitch_max: float, yaw_min: float, yaw_max: float, gimbal_device_id: int = 0, cap_flags2: int = 0, force_mavlink1: bool = False) -> None:
+    def gimbal_device_information_send(self, time_boot_ms: int, vendor_name: bytes, model_name: bytes, custom_name: bytes, firmware_version: int, hardware_version: int, uid: int, cap_flags: int, custom_cap_flags: int, roll_min: float, roll_max: float, pitch_min: float, pitch_max: float, yaw_min: float, yaw_max: float, gimbal_device_id: int = 0, force_mavlink1: bool = False) -> None:
         """
         Information about a low level gimbal. This message should be requested
         by the gimbal manager or a ground station using
@@ -23324,8 +24721,8 @@ class MAVLink(object):
         vendor_name               : Name of the gimbal vendor. (type:char)
         model_name                : Name of the gimbal model. (type:char)
         custom_name               : Custom name of the gimbal given to it by the user. (type:char)
-        firmware_version          : Version of the gimbal firmware, encoded as: (Dev & 0xff) << 24 | (Patch & 0xff) << 16 | (Minor & 0xff) << 8 | (Major & 0xff). (type:uint32_t)
-        hardware_version          : Version of the gimbal hardware, encoded as: (Dev & 0xff) << 24 | (Patch & 0xff) << 16 | (Minor & 0xff) << 8 | (Major & 0xff). (type:uint32_t)
+        firmware_version          : Version of the gimbal firmware, encoded as: `(Dev & 0xff) << 24 + (Patch & 0xff) << 16 + (Minor & 0xff) << 8 + (Major & 0xff)`. (type:uint32_t)
+        hardware_version          : Version of the gimbal hardware, encoded as: `(Dev & 0xff) << 24 + (Patch & 0xff) << 16 + (Minor & 0xff) << 8 + (Major & 0xff)`. (type:uint32_t)
         uid                       : UID of gimbal hardware (0 if unknown). (type:uint64_t)
         cap_flags                 : Bitmap of gimbal capability flags. (type:uint16_t, values:GIMBAL_DEVICE_CAP_FLAGS)
         custom_cap_flags          : Bitmap for use for gimbal-specific capability flags. (type:uint16_t)
@@ -23336,10 +24733,9 @@ class MAVLink(object):
         yaw_min                   : Minimum hardware yaw angle (positive: to the right, negative: to the left). NAN if unknown. [rad] (type:float)
         yaw_max                   : Maximum hardware yaw angle (positive: to the right, negative: to the left). NAN if unknown. [rad] (type:float)
         gimbal_device_id          : This field is to be used if the gimbal manager and the gimbal device are the same component and hence have the same component ID. This field is then set to a number between 1-6. If the component ID is separate, this field is not required and must be set to 0. (type:uint8_t)
-        cap_flags2                : Extended bitmap of gimbal capability flags (32 bit). For backwards compatibility, the lower 16 bits should also be set in cap_flags. Ground stations should prefer this field if non-zero. (type:uint32_t, values:GIMBAL_DEVICE_CAP_FLAGS)
 
         """
-        self.send(self.gimbal_device_information_encode(time_boot_ms, vendor_name, model_name, custom_name, firmware_version, hardware_version, uid, cap_flags, custom_cap_flags, roll_min, roll_max, pitch_min, pitch_max, yaw_min, yaw_max, gimbal_device_id, cap_flags2), force_mavlink1=force_mavlink1)
+        self.send(self.gimbal_device_information_encode(time_boot_ms, vendor_name, model_name, custom_name, firmware_version, hardware_version, uid, cap_flags, custom_cap_flags, roll_min, roll_max, pitch_min, pitch_max, yaw_min, yaw_max, gimbal_device_id), force_mavlink1=force_mavlink1)
 
     def gimbal_device_set_attitude_encode(self, target_system: int, target_component: int, flags: int, q: Sequence[float], angular_velocity_x: float, angular_velocity_y: float, angular_velocity_z: float) -> MAVLink_gimbal_device_set_attitude_message:
         """
@@ -23524,7 +24920,7 @@ class MAVLink(object):
         feed_forward_angular_velocity_z        : Feed forward Z component of angular velocity (positive: yawing to the right). NaN to be ignored. This is to indicate if the autopilot is actively yawing. [rad/s] (type:float)
         estimator_status          : Bitmap indicating which estimator outputs are valid. (type:uint16_t, values:ESTIMATOR_STATUS_FLAGS)
         landed_state              : The landed state. Is set to MAV_LANDED_STATE_UNDEFINED if landed state is unknown. (type:uint8_t, values:MAV_LANDED_STATE)
-        angular_velocity_z        : Z component of angular velocity in NED (North, East, Down). 0 if unknown. Use 0.00001 to represent a measured value of zero. [rad/s] (type:float)
+        angular_velocity_z        : Z component of angular velocity in NED (North, East, Down). NaN if unknown. [rad/s] (type:float)
 
         """
         return MAVLink_autopilot_state_for_gimbal_device_message(target_system, target_component, time_boot_us, q, q_estimated_delay_us, vx, vy, vz, v_estimated_delay_us, feed_forward_angular_velocity_z, estimator_status, landed_state, angular_velocity_z)
@@ -23550,7 +24946,7 @@ class MAVLink(object):
         feed_forward_angular_velocity_z        : Feed forward Z component of angular velocity (positive: yawing to the right). NaN to be ignored. This is to indicate if the autopilot is actively yawing. [rad/s] (type:float)
         estimator_status          : Bitmap indicating which estimator outputs are valid. (type:uint16_t, values:ESTIMATOR_STATUS_FLAGS)
         landed_state              : The landed state. Is set to MAV_LANDED_STATE_UNDEFINED if landed state is unknown. (type:uint8_t, values:MAV_LANDED_STATE)
-        angular_velocity_z        : Z component of angular velocity in NED (North, East, Down). 0 if unknown. Use 0.00001 to represent a measured value of zero. [rad/s] (type:float)
+        angular_velocity_z        : Z component of angular velocity in NED (North, East, Down). NaN if unknown. [rad/s] (type:float)
 
         """
         self.send(self.autopilot_state_for_gimbal_device_encode(target_system, target_component, time_boot_us, q, q_estimated_delay_us, vx, vy, vz, v_estimated_delay_us, feed_forward_angular_velocity_z, estimator_status, landed_state, angular_velocity_z), force_mavlink1=force_mavlink1)
@@ -23639,6 +25035,74 @@ class MAVLink(object):
         """
         self.send(self.gimbal_manager_set_manual_control_encode(target_system, target_component, flags, gimbal_device_id, pitch, yaw, pitch_rate, yaw_rate), force_mavlink1=force_mavlink1)
 
+    def esc_info_encode(self, index: int, time_usec: int, counter: int, count: int, connection_type: int, info: int, failure_flags: Sequence[int], error_count: Sequence[int], temperature: Sequence[int]) -> MAVLink_esc_info_message:
+        """
+        ESC information for lower rate streaming. Recommended streaming rate
+        1Hz. See ESC_STATUS for higher-rate ESC data.
+
+        index                     : Index of the first ESC in this message (ESC are indexed in motor order). minValue = 0, maxValue = 60, increment = 4. (type:uint8_t)
+        time_usec                 : Timestamp (UNIX Epoch time or time since system boot). The receiving end can infer timestamp format (since 1.1.1970 or since system boot) by checking for the magnitude the number. [us] (type:uint64_t)
+        counter                   : Counter of data packets received. (type:uint16_t)
+        count                     : Total number of ESCs in all messages of this type. Message fields with an index higher than this should be ignored because they contain invalid data. (type:uint8_t)
+        connection_type           : Connection type protocol for all ESC. (type:uint8_t, values:ESC_CONNECTION_TYPE)
+        info                      : Information regarding online/offline status of each ESC. (type:uint8_t)
+        failure_flags             : Bitmap of ESC failure flags. (type:uint16_t, values:ESC_FAILURE_FLAGS)
+        error_count               : Number of reported errors by each ESC since boot. (type:uint32_t)
+        temperature               : Temperature of each ESC. INT16_MAX: if data not supplied by ESC. [cdegC] (type:int16_t)
+
+        """
+        return MAVLink_esc_info_message(index, time_usec, counter, count, connection_type, info, failure_flags, error_count, temperature)
+
+    def esc_info_send(self, index: int, time_usec: int, counter: int, count: int, connection_type: int, info: int, failure_flags: Sequence[int], error_count: Sequence[int], temperature: Sequence[int], force_mavlink1: bool = False) -> None:
+        """
+        ESC information for lower rate streaming. Recommended streaming rate
+        1Hz. See ESC_STATUS for higher-rate ESC data.
+
+        index                     : Index of the first ESC in this message (ESC are indexed in motor order). minValue = 0, maxValue = 60, increment = 4. (type:uint8_t)
+        time_usec                 : Timestamp (UNIX Epoch time or time since system boot). The receiving end can infer timestamp format (since 1.1.1970 or since system boot) by checking for the magnitude the number. [us] (type:uint64_t)
+        counter                   : Counter of data packets received. (type:uint16_t)
+        count                     : Total number of ESCs in all messages of this type. Message fields with an index higher than this should be ignored because they contain invalid data. (type:uint8_t)
+        connection_type           : Connection type protocol for all ESC. (type:uint8_t, values:ESC_CONNECTION_TYPE)
+        info                      : Information regarding online/offline status of each ESC. (type:uint8_t)
+        failure_flags             : Bitmap of ESC failure flags. (type:uint16_t, values:ESC_FAILURE_FLAGS)
+        error_count               : Number of reported errors by each ESC since boot. (type:uint32_t)
+        temperature               : Temperature of each ESC. INT16_MAX: if data not supplied by ESC. [cdegC] (type:int16_t)
+
+        """
+        self.send(self.esc_info_encode(index, time_usec, counter, count, connection_type, info, failure_flags, error_count, temperature), force_mavlink1=force_mavlink1)
+
+    def esc_status_encode(self, index: int, time_usec: int, rpm: Sequence[int], voltage: Sequence[float], current: Sequence[float]) -> MAVLink_esc_status_message:
+        """
+        ESC information for higher rate streaming. Recommended streaming rate
+        is ~10 Hz. Information that changes more slowly is sent in
+        ESC_INFO. It should typically only be streamed on high-
+        bandwidth links (i.e. to a companion computer).
+
+        index                     : Index of the first ESC in this message (ESC are indexed in motor order). minValue = 0, maxValue = 60, increment = 4. (type:uint8_t)
+        time_usec                 : Timestamp (UNIX Epoch time or time since system boot). The receiving end can infer timestamp format (since 1.1.1970 or since system boot) by checking for the magnitude the number. [us] (type:uint64_t)
+        rpm                       : Reported motor RPM from each ESC (negative for reverse rotation). [rpm] (type:int32_t)
+        voltage                   : Voltage measured from each ESC. [V] (type:float)
+        current                   : Current measured from each ESC. [A] (type:float)
+
+        """
+        return MAVLink_esc_status_message(index, time_usec, rpm, voltage, current)
+
+    def esc_status_send(self, index: int, time_usec: int, rpm: Sequence[int], voltage: Sequence[float], current: Sequence[float], force_mavlink1: bool = False) -> None:
+        """
+        ESC information for higher rate streaming. Recommended streaming rate
+        is ~10 Hz. Information that changes more slowly is sent in
+        ESC_INFO. It should typically only be streamed on high-
+        bandwidth links (i.e. to a companion computer).
+
+        index                     : Index of the first ESC in this message (ESC are indexed in motor order). minValue = 0, maxValue = 60, increment = 4. (type:uint8_t)
+        time_usec                 : Timestamp (UNIX Epoch time or time since system boot). The receiving end can infer timestamp format (since 1.1.1970 or since system boot) by checking for the magnitude the number. [us] (type:uint64_t)
+        rpm                       : Reported motor RPM from each ESC (negative for reverse rotation). [rpm] (type:int32_t)
+        voltage                   : Voltage measured from each ESC. [V] (type:float)
+        current                   : Current measured from each ESC. [A] (type:float)
+
+        """
+        self.send(self.esc_status_encode(index, time_usec, rpm, voltage, current), force_mavlink1=force_mavlink1)
+
     def airspeed_encode(self, id: int, airspeed: float, temperature: int, raw_press: float, flags: int) -> MAVLink_airspeed_message:
         """
         Airspeed information from a sensor.
@@ -23709,7 +25173,7 @@ class MAVLink(object):
         """
         self.send(self.global_position_sensor_encode(target_system, target_component, id, time_usec, processing_time, source, flags, lat, lon, alt_ellipsoid, alt, eph, epv), force_mavlink1=force_mavlink1)
 
-    def wifi_config_ap_encode(self, ssid: bytes, password: bytes) -> MAVLink_wifi_config_ap_message:
+    def wifi_config_ap_encode(self, ssid: bytes, password: bytes, mode: int = 0, response: int = 0) -> MAVLink_wifi_config_ap_message:
         """
         Configure WiFi AP SSID, password, and mode. This message is re-emitted
         as an acknowledgement by the AP. The message may also be
@@ -23717,11 +25181,13 @@ class MAVLink(object):
 
         ssid                      : Name of Wi-Fi network (SSID). Blank to leave it unchanged when setting. Current SSID when sent back as a response. (type:char)
         password                  : Password. Blank for an open AP. MD5 hash when message is sent back as a response. (type:char)
+        mode                      : WiFi Mode. (type:int8_t, values:WIFI_CONFIG_AP_MODE)
+        response                  : Message acceptance response (sent back to GS). (type:int8_t, values:WIFI_CONFIG_AP_RESPONSE)
 
         """
-        return MAVLink_wifi_config_ap_message(ssid, password)
+        return MAVLink_wifi_config_ap_message(ssid, password, mode, response)
 
-    def wifi_config_ap_send(self, ssid: bytes, password: bytes, force_mavlink1: bool = False) -> None:
+    def wifi_config_ap_send(self, ssid: bytes, password: bytes, mode: int = 0, response: int = 0, force_mavlink1: bool = False) -> None:
         """
         Configure WiFi AP SSID, password, and mode. This message is re-emitted
         as an acknowledgement by the AP. The message may also be
@@ -23729,9 +25195,51 @@ class MAVLink(object):
 
         ssid                      : Name of Wi-Fi network (SSID). Blank to leave it unchanged when setting. Current SSID when sent back as a response. (type:char)
         password                  : Password. Blank for an open AP. MD5 hash when message is sent back as a response. (type:char)
+        mode                      : WiFi Mode. (type:int8_t, values:WIFI_CONFIG_AP_MODE)
+        response                  : Message acceptance response (sent back to GS). (type:int8_t, values:WIFI_CONFIG_AP_RESPONSE)
 
         """
-        self.send(self.wifi_config_ap_encode(ssid, password), force_mavlink1=force_mavlink1)
+        self.send(self.wifi_config_ap_encode(ssid, password, mode, response), force_mavlink1=force_mavlink1)
+
+    def protocol_version_encode(self, version: int, min_version: int, max_version: int, spec_version_hash: Sequence[int], library_version_hash: Sequence[int]) -> MAVLink_protocol_version_message:
+        """
+        Version and capability of protocol version. This message can be
+        requested with MAV_CMD_REQUEST_MESSAGE and is used as part of
+        the handshaking to establish which MAVLink version should be
+        used on the network. Every node should respond to a request
+        for PROTOCOL_VERSION to enable the handshaking. Library
+        implementers should consider adding this into the default
+        decoding state machine to allow the protocol core to respond
+        directly.
+
+        version                   : Currently active MAVLink version number * 100: v1.0 is 100, v2.0 is 200, etc. (type:uint16_t)
+        min_version               : Minimum MAVLink version supported (type:uint16_t)
+        max_version               : Maximum MAVLink version supported (set to the same value as version by default) (type:uint16_t)
+        spec_version_hash         : The first 8 bytes (not characters printed in hex!) of the git hash. (type:uint8_t)
+        library_version_hash        : The first 8 bytes (not characters printed in hex!) of the git hash. (type:uint8_t)
+
+        """
+        return MAVLink_protocol_version_message(version, min_version, max_version, spec_version_hash, library_version_hash)
+
+    def protocol_version_send(self, version: int, min_version: int, max_version: int, spec_version_hash: Sequence[int], library_version_hash: Sequence[int], force_mavlink1: bool = False) -> None:
+        """
+        Version and capability of protocol version. This message can be
+        requested with MAV_CMD_REQUEST_MESSAGE and is used as part of
+        the handshaking to establish which MAVLink version should be
+        used on the network. Every node should respond to a request
+        for PROTOCOL_VERSION to enable the handshaking. Library
+        implementers should consider adding this into the default
+        decoding state machine to allow the protocol core to respond
+        directly.
+
+        version                   : Currently active MAVLink version number * 100: v1.0 is 100, v2.0 is 200, etc. (type:uint16_t)
+        min_version               : Minimum MAVLink version supported (type:uint16_t)
+        max_version               : Maximum MAVLink version supported (set to the same value as version by default) (type:uint16_t)
+        spec_version_hash         : The first 8 bytes (not characters printed in hex!) of the git hash. (type:uint8_t)
+        library_version_hash        : The first 8 bytes (not characters printed in hex!) of the git hash. (type:uint8_t)
+
+        """
+        self.send(self.protocol_version_encode(version, min_version, max_version, spec_version_hash, library_version_hash), force_mavlink1=force_mavlink1)
 
     def ais_vessel_encode(self, MMSI: int, lat: int, lon: int, COG: int, heading: int, velocity: int, turn_rate: int, navigational_status: int, type: int, dimension_bow: int, dimension_stern: int, dimension_port: int, dimension_starboard: int, callsign: bytes, name: bytes, tslc: int, flags: int) -> MAVLink_ais_vessel_message:
         """
@@ -24181,6 +25689,36 @@ class MAVLink(object):
         """
         self.send(self.trajectory_representation_bezier_encode(time_usec, valid_points, pos_x, pos_y, pos_z, delta, pos_yaw), force_mavlink1=force_mavlink1)
 
+    def cellular_status_encode(self, status: int, failure_reason: int, type: int, quality: int, mcc: int, mnc: int, lac: int) -> MAVLink_cellular_status_message:
+        """
+        Report current used cellular network status
+
+        status                    : Cellular modem status (type:uint8_t, values:CELLULAR_STATUS_FLAG)
+        failure_reason            : Failure reason when status in in CELLULAR_STATUS_FLAG_FAILED (type:uint8_t, values:CELLULAR_NETWORK_FAILED_REASON)
+        type                      : Cellular network radio type: gsm, cdma, lte... (type:uint8_t, values:CELLULAR_NETWORK_RADIO_TYPE)
+        quality                   : Signal quality in percent. If unknown, set to UINT8_MAX (type:uint8_t)
+        mcc                       : Mobile country code. If unknown, set to UINT16_MAX (type:uint16_t)
+        mnc                       : Mobile network code. If unknown, set to UINT16_MAX (type:uint16_t)
+        lac                       : Location area code. If unknown, set to 0 (type:uint16_t)
+
+        """
+        return MAVLink_cellular_status_message(status, failure_reason, type, quality, mcc, mnc, lac)
+
+    def cellular_status_send(self, status: int, failure_reason: int, type: int, quality: int, mcc: int, mnc: int, lac: int, force_mavlink1: bool = False) -> None:
+        """
+        Report current used cellular network status
+
+        status                    : Cellular modem status (type:uint8_t, values:CELLULAR_STATUS_FLAG)
+        failure_reason            : Failure reason when status in in CELLULAR_STATUS_FLAG_FAILED (type:uint8_t, values:CELLULAR_NETWORK_FAILED_REASON)
+        type                      : Cellular network radio type: gsm, cdma, lte... (type:uint8_t, values:CELLULAR_NETWORK_RADIO_TYPE)
+        quality                   : Signal quality in percent. If unknown, set to UINT8_MAX (type:uint8_t)
+        mcc                       : Mobile country code. If unknown, set to UINT16_MAX (type:uint16_t)
+        mnc                       : Mobile network code. If unknown, set to UINT16_MAX (type:uint16_t)
+        lac                       : Location area code. If unknown, set to 0 (type:uint16_t)
+
+        """
+        self.send(self.cellular_status_encode(status, failure_reason, type, quality, mcc, mnc, lac), force_mavlink1=force_mavlink1)
+
     def isbd_link_status_encode(self, timestamp: int, last_heartbeat: int, failed_sessions: int, successful_sessions: int, signal_quality: int, ring_pending: int, tx_session_pending: int, rx_session_pending: int) -> MAVLink_isbd_link_status_message:
         """
         Status of the Iridium SBD link.
@@ -24212,6 +25750,42 @@ class MAVLink(object):
 
         """
         self.send(self.isbd_link_status_encode(timestamp, last_heartbeat, failed_sessions, successful_sessions, signal_quality, ring_pending, tx_session_pending, rx_session_pending), force_mavlink1=force_mavlink1)
+
+    def cellular_config_encode(self, enable_lte: int, enable_pin: int, pin: bytes, new_pin: bytes, apn: bytes, puk: bytes, roaming: int, response: int) -> MAVLink_cellular_config_message:
+        """
+        Configure cellular modems.         This message is re-emitted as an
+        acknowledgement by the modem.         The message may also be
+        explicitly requested using MAV_CMD_REQUEST_MESSAGE.
+
+        enable_lte                : Enable/disable LTE. 0: setting unchanged, 1: disabled, 2: enabled. Current setting when sent back as a response. (type:uint8_t)
+        enable_pin                : Enable/disable PIN on the SIM card. 0: setting unchanged, 1: disabled, 2: enabled. Current setting when sent back as a response. (type:uint8_t)
+        pin                       : PIN sent to the SIM card. Blank when PIN is disabled. Empty when message is sent back as a response. (type:char)
+        new_pin                   : New PIN when changing the PIN. Blank to leave it unchanged. Empty when message is sent back as a response. (type:char)
+        apn                       : Name of the cellular APN. Blank to leave it unchanged. Current APN when sent back as a response. (type:char)
+        puk                       : Required PUK code in case the user failed to authenticate 3 times with the PIN. Empty when message is sent back as a response. (type:char)
+        roaming                   : Enable/disable roaming. 0: setting unchanged, 1: disabled, 2: enabled. Current setting when sent back as a response. (type:uint8_t)
+        response                  : Message acceptance response (sent back to GS). (type:uint8_t, values:CELLULAR_CONFIG_RESPONSE)
+
+        """
+        return MAVLink_cellular_config_message(enable_lte, enable_pin, pin, new_pin, apn, puk, roaming, response)
+
+    def cellular_config_send(self, enable_lte: int, enable_pin: int, pin: bytes, new_pin: bytes, apn: bytes, puk: bytes, roaming: int, response: int, force_mavlink1: bool = False) -> None:
+        """
+        Configure cellular modems.         This message is re-emitted as an
+        acknowledgement by the modem.         The message may also be
+        explicitly requested using MAV_CMD_REQUEST_MESSAGE.
+
+        enable_lte                : Enable/disable LTE. 0: setting unchanged, 1: disabled, 2: enabled. Current setting when sent back as a response. (type:uint8_t)
+        enable_pin                : Enable/disable PIN on the SIM card. 0: setting unchanged, 1: disabled, 2: enabled. Current setting when sent back as a response. (type:uint8_t)
+        pin                       : PIN sent to the SIM card. Blank when PIN is disabled. Empty when message is sent back as a response. (type:char)
+        new_pin                   : New PIN when changing the PIN. Blank to leave it unchanged. Empty when message is sent back as a response. (type:char)
+        apn                       : Name of the cellular APN. Blank to leave it unchanged. Current APN when sent back as a response. (type:char)
+        puk                       : Required PUK code in case the user failed to authenticate 3 times with the PIN. Empty when message is sent back as a response. (type:char)
+        roaming                   : Enable/disable roaming. 0: setting unchanged, 1: disabled, 2: enabled. Current setting when sent back as a response. (type:uint8_t)
+        response                  : Message acceptance response (sent back to GS). (type:uint8_t, values:CELLULAR_CONFIG_RESPONSE)
+
+        """
+        self.send(self.cellular_config_encode(enable_lte, enable_pin, pin, new_pin, apn, puk, roaming, response), force_mavlink1=force_mavlink1)
 
     def raw_rpm_encode(self, index: int, frequency: float) -> MAVLink_raw_rpm_message:
         """
@@ -24379,7 +25953,7 @@ class MAVLink(object):
         """
         Smart Battery information (static/infrequent update). Use for updates
         from: smart battery to flight stack, flight stack to GCS. Use
-        BATTERY_STATUS for smart battery frequent updates.
+        BATTERY_STATUS for the frequent battery updates.
 
         id                        : Battery ID (type:uint8_t)
         battery_function          : Function of the battery (type:uint8_t, values:MAV_BATTERY_FUNCTION)
@@ -24406,7 +25980,7 @@ class MAVLink(object):
         """
         Smart Battery information (static/infrequent update). Use for updates
         from: smart battery to flight stack, flight stack to GCS. Use
-        BATTERY_STATUS for smart battery frequent updates.
+        BATTERY_STATUS for the frequent battery updates.
 
         id                        : Battery ID (type:uint8_t)
         battery_function          : Function of the battery (type:uint8_t, values:MAV_BATTERY_FUNCTION)
@@ -24428,6 +26002,172 @@ class MAVLink(object):
 
         """
         self.send(self.smart_battery_info_encode(id, battery_function, type, capacity_full_specification, capacity_full, cycle_count, serial_number, device_name, weight, discharge_minimum_voltage, charging_minimum_voltage, resting_minimum_voltage, charging_maximum_voltage, cells_in_series, discharge_maximum_current, discharge_maximum_burst_current, manufacture_date), force_mavlink1=force_mavlink1)
+
+    def figure_eight_execution_status_encode(self, time_usec: int, major_radius: float, minor_radius: float, orientation: float, frame: int, x: int, y: int, z: float) -> MAVLink_figure_eight_execution_status_message:
+        """
+        Vehicle status report that is sent out while figure eight execution is
+        in progress (see MAV_CMD_DO_FIGURE_EIGHT).         This may
+        typically send at low rates: of the order of 2Hz.
+
+        time_usec                 : Timestamp (UNIX Epoch time or time since system boot). The receiving end can infer timestamp format (since 1.1.1970 or since system boot) by checking for the magnitude of the number. [us] (type:uint64_t)
+        major_radius              : Major axis radius of the figure eight. Positive: orbit the north circle clockwise. Negative: orbit the north circle counter-clockwise. [m] (type:float)
+        minor_radius              : Minor axis radius of the figure eight. Defines the radius of two circles that make up the figure. [m] (type:float)
+        orientation               : Orientation of the figure eight major axis with respect to true north in [-pi,pi). [rad] (type:float)
+        frame                     : The coordinate system of the fields: x, y, z. (type:uint8_t, values:MAV_FRAME)
+        x                         : X coordinate of center point. Coordinate system depends on frame field. (type:int32_t)
+        y                         : Y coordinate of center point. Coordinate system depends on frame field. (type:int32_t)
+        z                         : Altitude of center point. Coordinate system depends on frame field. [m] (type:float)
+
+        """
+        return MAVLink_figure_eight_execution_status_message(time_usec, major_radius, minor_radius, orientation, frame, x, y, z)
+
+    def figure_eight_execution_status_send(self, time_usec: int, major_radius: float, minor_radius: float, orientation: float, frame: int, x: int, y: int, z: float, force_mavlink1: bool = False) -> None:
+        """
+        Vehicle status report that is sent out while figure eight execution is
+        in progress (see MAV_CMD_DO_FIGURE_EIGHT).         This may
+        typically send at low rates: of the order of 2Hz.
+
+        time_usec                 : Timestamp (UNIX Epoch time or time since system boot). The receiving end can infer timestamp format (since 1.1.1970 or since system boot) by checking for the magnitude of the number. [us] (type:uint64_t)
+        major_radius              : Major axis radius of the figure eight. Positive: orbit the north circle clockwise. Negative: orbit the north circle counter-clockwise. [m] (type:float)
+        minor_radius              : Minor axis radius of the figure eight. Defines the radius of two circles that make up the figure. [m] (type:float)
+        orientation               : Orientation of the figure eight major axis with respect to true north in [-pi,pi). [rad] (type:float)
+        frame                     : The coordinate system of the fields: x, y, z. (type:uint8_t, values:MAV_FRAME)
+        x                         : X coordinate of center point. Coordinate system depends on frame field. (type:int32_t)
+        y                         : Y coordinate of center point. Coordinate system depends on frame field. (type:int32_t)
+        z                         : Altitude of center point. Coordinate system depends on frame field. [m] (type:float)
+
+        """
+        self.send(self.figure_eight_execution_status_encode(time_usec, major_radius, minor_radius, orientation, frame, x, y, z), force_mavlink1=force_mavlink1)
+
+    def fuel_status_encode(self, id: int, maximum_fuel: float, consumed_fuel: float, remaining_fuel: float, percent_remaining: int, flow_rate: float, temperature: float, fuel_type: int) -> MAVLink_fuel_status_message:
+        """
+        Fuel status.         This message provides "generic" fuel level
+        information for  in a GCS and for triggering failsafes in an
+        autopilot.         The fuel type and associated units for
+        fields in this message are defined in the enum MAV_FUEL_TYPE.
+        The reported `consumed_fuel` and `remaining_fuel` must only be
+        supplied if measured: they must not be inferred from the
+        `maximum_fuel` and the other value.         A recipient can
+        assume that if these fields are supplied they are accurate.
+        If not provided, the recipient can infer `remaining_fuel` from
+        `maximum_fuel` and `consumed_fuel` on the assumption that the
+        fuel was initially at its maximum (this is what battery
+        monitors assume).         Note however that this is an
+        assumption, and the UI should prompt the user appropriately
+        (i.e. notify user that they should fill the tank before boot).
+        This kind of information may also be sent in fuel-specific
+        messages such as BATTERY_STATUS_V2.         If both messages
+        are sent for the same fuel system, the ids and corresponding
+        information must match.          This should be streamed
+        (nominally at 0.1 Hz).
+
+        id                        : Fuel ID. Must match ID of other messages for same fuel system, such as BATTERY_STATUS_V2. (type:uint8_t)
+        maximum_fuel              : Capacity when full. Must be provided. (type:float)
+        consumed_fuel             : Consumed fuel (measured). This value should not be inferred: if not measured set to NaN. NaN: field not provided. (type:float)
+        remaining_fuel            : Remaining fuel until empty (measured). The value should not be inferred: if not measured set to NaN. NaN: field not provided. (type:float)
+        percent_remaining         : Percentage of remaining fuel, relative to full. Values: [0-100], UINT8_MAX: field not provided. [%] (type:uint8_t)
+        flow_rate                 : Positive value when emptying/using, and negative if filling/replacing. NaN: field not provided. (type:float)
+        temperature               : Fuel temperature. NaN: field not provided. [K] (type:float)
+        fuel_type                 : Fuel type. Defines units for fuel capacity and consumption fields above. (type:uint32_t, values:MAV_FUEL_TYPE)
+
+        """
+        return MAVLink_fuel_status_message(id, maximum_fuel, consumed_fuel, remaining_fuel, percent_remaining, flow_rate, temperature, fuel_type)
+
+    def fuel_status_send(self, id: int, maximum_fuel: float, consumed_fuel: float, remaining_fuel: float, percent_remaining: int, flow_rate: float, temperature: float, fuel_type: int, force_mavlink1: bool = False) -> None:
+        """
+        Fuel status.         This message provides "generic" fuel level
+        information for  in a GCS and for triggering failsafes in an
+        autopilot.         The fuel type and associated units for
+        fields in this message are defined in the enum MAV_FUEL_TYPE.
+        The reported `consumed_fuel` and `remaining_fuel` must only be
+        supplied if measured: they must not be inferred from the
+        `maximum_fuel` and the other value.         A recipient can
+        assume that if these fields are supplied they are accurate.
+        If not provided, the recipient can infer `remaining_fuel` from
+        `maximum_fuel` and `consumed_fuel` on the assumption that the
+        fuel was initially at its maximum (this is what battery
+        monitors assume).         Note however that this is an
+        assumption, and the UI should prompt the user appropriately
+        (i.e. notify user that they should fill the tank before boot).
+        This kind of information may also be sent in fuel-specific
+        messages such as BATTERY_STATUS_V2.         If both messages
+        are sent for the same fuel system, the ids and corresponding
+        information must match.          This should be streamed
+        (nominally at 0.1 Hz).
+
+        id                        : Fuel ID. Must match ID of other messages for same fuel system, such as BATTERY_STATUS_V2. (type:uint8_t)
+        maximum_fuel              : Capacity when full. Must be provided. (type:float)
+        consumed_fuel             : Consumed fuel (measured). This value should not be inferred: if not measured set to NaN. NaN: field not provided. (type:float)
+        remaining_fuel            : Remaining fuel until empty (measured). The value should not be inferred: if not measured set to NaN. NaN: field not provided. (type:float)
+        percent_remaining         : Percentage of remaining fuel, relative to full. Values: [0-100], UINT8_MAX: field not provided. [%] (type:uint8_t)
+        flow_rate                 : Positive value when emptying/using, and negative if filling/replacing. NaN: field not provided. (type:float)
+        temperature               : Fuel temperature. NaN: field not provided. [K] (type:float)
+        fuel_type                 : Fuel type. Defines units for fuel capacity and consumption fields above. (type:uint32_t, values:MAV_FUEL_TYPE)
+
+        """
+        self.send(self.fuel_status_encode(id, maximum_fuel, consumed_fuel, remaining_fuel, percent_remaining, flow_rate, temperature, fuel_type), force_mavlink1=force_mavlink1)
+
+    def battery_info_encode(self, id: int, battery_function: int, type: int, state_of_health: int, cells_in_series: int, cycle_count: int, weight: int, discharge_minimum_voltage: float, charging_minimum_voltage: float, resting_minimum_voltage: float, charging_maximum_voltage: float, charging_maximum_current: float, nominal_voltage: float, discharge_maximum_current: float, discharge_maximum_burst_current: float, design_capacity: float, full_charge_capacity: float, manufacture_date: bytes, serial_number: bytes, name: bytes) -> MAVLink_battery_info_message:
+        """
+        Battery information that is static, or requires infrequent update.
+        This message should requested using MAV_CMD_REQUEST_MESSAGE
+        and/or streamed at very low rate.         BATTERY_STATUS_V2 is
+        used for higher-rate battery status information.
+
+        id                        : Battery ID (type:uint8_t)
+        battery_function          : Function of the battery. (type:uint8_t, values:MAV_BATTERY_FUNCTION)
+        type                      : Type (chemistry) of the battery. (type:uint8_t, values:MAV_BATTERY_TYPE)
+        state_of_health           : State of Health (SOH) estimate. Typically 100% at the time of manufacture and will decrease over time and use. -1: field not provided. [%] (type:uint8_t)
+        cells_in_series           : Number of battery cells in series. 0: field not provided. (type:uint8_t)
+        cycle_count               : Lifetime count of the number of charge/discharge cycles (https://en.wikipedia.org/wiki/Charge_cycle). UINT16_MAX: field not provided. (type:uint16_t)
+        weight                    : Battery weight. 0: field not provided. [g] (type:uint16_t)
+        discharge_minimum_voltage        : Minimum per-cell voltage when discharging. 0: field not provided. [V] (type:float)
+        charging_minimum_voltage        : Minimum per-cell voltage when charging. 0: field not provided. [V] (type:float)
+        resting_minimum_voltage        : Minimum per-cell voltage when resting. 0: field not provided. [V] (type:float)
+        charging_maximum_voltage        : Maximum per-cell voltage when charged. 0: field not provided. [V] (type:float)
+        charging_maximum_current        : Maximum pack continuous charge current. 0: field not provided. [A] (type:float)
+        nominal_voltage           : Battery nominal voltage. Used for conversion between Wh and Ah. 0: field not provided. [V] (type:float)
+        discharge_maximum_current        : Maximum pack discharge current. 0: field not provided. [A] (type:float)
+        discharge_maximum_burst_current        : Maximum pack discharge burst current. 0: field not provided. [A] (type:float)
+        design_capacity           : Fully charged design capacity. 0: field not provided. [Ah] (type:float)
+        full_charge_capacity        : Predicted battery capacity when fully charged (accounting for battery degradation). NAN: field not provided. [Ah] (type:float)
+        manufacture_date          : Manufacture date (DDMMYYYY) in ASCII characters, 0 terminated. All 0: field not provided. (type:char)
+        serial_number             : Serial number in ASCII characters, 0 terminated. All 0: field not provided. (type:char)
+        name                      : Battery device name. Formatted as manufacturer name then product name, separated with an underscore (in ASCII characters), 0 terminated. All 0: field not provided. (type:char)
+
+        """
+        return MAVLink_battery_info_message(id, battery_function, type, state_of_health, cells_in_series, cycle_count, weight, discharge_minimum_voltage, charging_minimum_voltage, resting_minimum_voltage, charging_maximum_voltage, charging_maximum_current, nominal_voltage, discharge_maximum_current, discharge_maximum_burst_current, design_capacity, full_charge_capacity, manufacture_date, serial_number, name)
+
+    def battery_info_send(self, id: int, battery_function: int, type: int, state_of_health: int, cells_in_series: int, cycle_count: int, weight: int, discharge_minimum_voltage: float, charging_minimum_voltage: float, resting_minimum_voltage: float, charging_maximum_voltage: float, charging_maximum_current: float, nominal_voltage: float, discharge_maximum_current: float, discharge_maximum_burst_current: float, design_capacity: float, full_charge_capacity: float, manufacture_date: bytes, serial_number: bytes, name: bytes, force_mavlink1: bool = False) -> None:
+        """
+        Battery information that is static, or requires infrequent update.
+        This message should requested using MAV_CMD_REQUEST_MESSAGE
+        and/or streamed at very low rate.         BATTERY_STATUS_V2 is
+        used for higher-rate battery status information.
+
+        id                        : Battery ID (type:uint8_t)
+        battery_function          : Function of the battery. (type:uint8_t, values:MAV_BATTERY_FUNCTION)
+        type                      : Type (chemistry) of the battery. (type:uint8_t, values:MAV_BATTERY_TYPE)
+        state_of_health           : State of Health (SOH) estimate. Typically 100% at the time of manufacture and will decrease over time and use. -1: field not provided. [%] (type:uint8_t)
+        cells_in_series           : Number of battery cells in series. 0: field not provided. (type:uint8_t)
+        cycle_count               : Lifetime count of the number of charge/discharge cycles (https://en.wikipedia.org/wiki/Charge_cycle). UINT16_MAX: field not provided. (type:uint16_t)
+        weight                    : Battery weight. 0: field not provided. [g] (type:uint16_t)
+        discharge_minimum_voltage        : Minimum per-cell voltage when discharging. 0: field not provided. [V] (type:float)
+        charging_minimum_voltage        : Minimum per-cell voltage when charging. 0: field not provided. [V] (type:float)
+        resting_minimum_voltage        : Minimum per-cell voltage when resting. 0: field not provided. [V] (type:float)
+        charging_maximum_voltage        : Maximum per-cell voltage when charged. 0: field not provided. [V] (type:float)
+        charging_maximum_current        : Maximum pack continuous charge current. 0: field not provided. [A] (type:float)
+        nominal_voltage           : Battery nominal voltage. Used for conversion between Wh and Ah. 0: field not provided. [V] (type:float)
+        discharge_maximum_current        : Maximum pack discharge current. 0: field not provided. [A] (type:float)
+        discharge_maximum_burst_current        : Maximum pack discharge burst current. 0: field not provided. [A] (type:float)
+        design_capacity           : Fully charged design capacity. 0: field not provided. [Ah] (type:float)
+        full_charge_capacity        : Predicted battery capacity when fully charged (accounting for battery degradation). NAN: field not provided. [Ah] (type:float)
+        manufacture_date          : Manufacture date (DDMMYYYY) in ASCII characters, 0 terminated. All 0: field not provided. (type:char)
+        serial_number             : Serial number in ASCII characters, 0 terminated. All 0: field not provided. (type:char)
+        name                      : Battery device name. Formatted as manufacturer name then product name, separated with an underscore (in ASCII characters), 0 terminated. All 0: field not provided. (type:char)
+
+        """
+        self.send(self.battery_info_encode(id, battery_function, type, state_of_health, cells_in_series, cycle_count, weight, discharge_minimum_voltage, charging_minimum_voltage, resting_minimum_voltage, charging_maximum_voltage, charging_maximum_current, nominal_voltage, discharge_maximum_current, discharge_maximum_burst_current, design_capacity, full_charge_capacity, manufacture_date, serial_number, name), force_mavlink1=force_mavlink1)
 
     def generator_status_encode(self, status: int, generator_speed: int, battery_current: float, load_current: float, power_generated: float, bus_voltage: float, rectifier_temperature: int, bat_current_setpoint: float, generator_temperature: int, runtime: int, time_until_maintenance: int) -> MAVLink_generator_status_message:
         """
@@ -24523,6 +26263,34 @@ class MAVLink(object):
         """
         self.send(self.relay_status_encode(time_boot_ms, on, present), force_mavlink1=force_mavlink1)
 
+    def time_estimate_to_target_encode(self, safe_return: int, land: int, mission_next_item: int, mission_end: int, commanded_action: int) -> MAVLink_time_estimate_to_target_message:
+        """
+        Time/duration estimates for various events and actions given the
+        current vehicle state and position.
+
+        safe_return               : Estimated time to complete the vehicle's configured "safe return" action from its current position (e.g. RTL, Smart RTL, etc.). -1 indicates that the vehicle is landed, or that no time estimate available. [s] (type:int32_t)
+        land                      : Estimated time for vehicle to complete the LAND action from its current position. -1 indicates that the vehicle is landed, or that no time estimate available. [s] (type:int32_t)
+        mission_next_item         : Estimated time for reaching/completing the currently active mission item. -1 means no time estimate available. [s] (type:int32_t)
+        mission_end               : Estimated time for completing the current mission. -1 means no mission active and/or no estimate available. [s] (type:int32_t)
+        commanded_action          : Estimated time for completing the current commanded action (i.e. Go To, Takeoff, Land, etc.). -1 means no action active and/or no estimate available. [s] (type:int32_t)
+
+        """
+        return MAVLink_time_estimate_to_target_message(safe_return, land, mission_next_item, mission_end, commanded_action)
+
+    def time_estimate_to_target_send(self, safe_return: int, land: int, mission_next_item: int, mission_end: int, commanded_action: int, force_mavlink1: bool = False) -> None:
+        """
+        Time/duration estimates for various events and actions given the
+        current vehicle state and position.
+
+        safe_return               : Estimated time to complete the vehicle's configured "safe return" action from its current position (e.g. RTL, Smart RTL, etc.). -1 indicates that the vehicle is landed, or that no time estimate available. [s] (type:int32_t)
+        land                      : Estimated time for vehicle to complete the LAND action from its current position. -1 indicates that the vehicle is landed, or that no time estimate available. [s] (type:int32_t)
+        mission_next_item         : Estimated time for reaching/completing the currently active mission item. -1 means no time estimate available. [s] (type:int32_t)
+        mission_end               : Estimated time for completing the current mission. -1 means no mission active and/or no estimate available. [s] (type:int32_t)
+        commanded_action          : Estimated time for completing the current commanded action (i.e. Go To, Takeoff, Land, etc.). -1 means no action active and/or no estimate available. [s] (type:int32_t)
+
+        """
+        self.send(self.time_estimate_to_target_encode(safe_return, land, mission_next_item, mission_end, commanded_action), force_mavlink1=force_mavlink1)
+
     def tunnel_encode(self, target_system: int, target_component: int, payload_type: int, payload_length: int, payload: Sequence[int]) -> MAVLink_tunnel_message:
         """
         Message for transporting "arbitrary" variable-length data from one
@@ -24584,6 +26352,490 @@ class MAVLink(object):
 
         """
         self.send(self.can_frame_encode(target_system, target_component, bus, len, id, data), force_mavlink1=force_mavlink1)
+
+    def onboard_computer_status_encode(self, time_usec: int, uptime: int, type: int, cpu_cores: Sequence[int], cpu_combined: Sequence[int], gpu_cores: Sequence[int], gpu_combined: Sequence[int], temperature_board: int, temperature_core: Sequence[int], fan_speed: Sequence[int], ram_usage: int, ram_total: int, storage_type: Sequence[int], storage_usage: Sequence[int], storage_total: Sequence[int], link_type: Sequence[int], link_tx_rate: Sequence[int], link_rx_rate: Sequence[int], link_tx_max: Sequence[int], link_rx_max: Sequence[int], status_flags: int = 0) -> MAVLink_onboard_computer_status_message:
+        """
+        Hardware status sent by an onboard computer.
+
+        time_usec                 : Timestamp (UNIX Epoch time or time since system boot). The receiving end can infer timestamp format (since 1.1.1970 or since system boot) by checking for the magnitude of the number. [us] (type:uint64_t)
+        uptime                    : Time since system boot. [ms] (type:uint32_t)
+        type                      : Type of the onboard computer: 0: Mission computer primary, 1: Mission computer backup 1, 2: Mission computer backup 2, 3: Compute node, 4-5: Compute spares, 6-9: Payload computers. (type:uint8_t)
+        cpu_cores                 : CPU usage on the component in percent (100 - idle). A value of UINT8_MAX implies the field is unused. (type:uint8_t)
+        cpu_combined              : Combined CPU usage as the last 10 slices of 100 MS (a histogram). This allows to identify spikes in load that max out the system, but only for a short amount of time. A value of UINT8_MAX implies the field is unused. (type:uint8_t)
+        gpu_cores                 : GPU usage on the component in percent (100 - idle). A value of UINT8_MAX implies the field is unused. (type:uint8_t)
+        gpu_combined              : Combined GPU usage as the last 10 slices of 100 MS (a histogram). This allows to identify spikes in load that max out the system, but only for a short amount of time. A value of UINT8_MAX implies the field is unused. (type:uint8_t)
+        temperature_board         : Temperature of the board. A value of INT8_MAX implies the field is unused. [degC] (type:int8_t)
+        temperature_core          : Temperature of the CPU core. A value of INT8_MAX implies the field is unused. [degC] (type:int8_t)
+        fan_speed                 : Fan speeds. A value of INT16_MAX implies the field is unused. [rpm] (type:int16_t)
+        ram_usage                 : Amount of used RAM on the component system. A value of UINT32_MAX implies the field is unused. [MiB] (type:uint32_t)
+        ram_total                 : Total amount of RAM on the component system. A value of UINT32_MAX implies the field is unused. [MiB] (type:uint32_t)
+        storage_type              : Storage type: 0: HDD, 1: SSD, 2: EMMC, 3: SD card (non-removable), 4: SD card (removable). A value of UINT32_MAX implies the field is unused. (type:uint32_t)
+        storage_usage             : Amount of used storage space on the component system. A value of UINT32_MAX implies the field is unused. [MiB] (type:uint32_t)
+        storage_total             : Total amount of storage space on the component system. A value of UINT32_MAX implies the field is unused. [MiB] (type:uint32_t)
+        link_type                 : Link type: 0-9: UART, 10-19: Wired network, 20-29: Wifi, 30-39: Point-to-point proprietary, 40-49: Mesh proprietary (type:uint32_t)
+        link_tx_rate              : Network traffic from the component system. A value of UINT32_MAX implies the field is unused. [KiB/s] (type:uint32_t)
+        link_rx_rate              : Network traffic to the component system. A value of UINT32_MAX implies the field is unused. [KiB/s] (type:uint32_t)
+        link_tx_max               : Network capacity from the component system. A value of UINT32_MAX implies the field is unused. [KiB/s] (type:uint32_t)
+        link_rx_max               : Network capacity to the component system. A value of UINT32_MAX implies the field is unused. [KiB/s] (type:uint32_t)
+        status_flags              : Bitmap of status flags. (type:uint16_t, values:COMPUTER_STATUS_FLAGS)
+
+        """
+        return MAVLink_onboard_computer_status_message(time_usec, uptime, type, cpu_cores, cpu_combined, gpu_cores, gpu_combined, temperature_board, temperature_core, fan_speed, ram_usage, ram_total, storage_type, storage_usage, storage_total, link_type, link_tx_rate, link_rx_rate, link_tx_max, link_rx_max, status_flags)
+
+    def onboard_computer_status_send(self, time_usec: int, uptime: int, type: int, cpu_cores: Sequence[int], cpu_combined: Sequence[int], gpu_cores: Sequence[int], gpu_combined: Sequence[int], temperature_board: int, temperature_core: Sequence[int], fan_speed: Sequence[int], ram_usage: int, ram_total: int, storage_type: Sequence[int], storage_usage: Sequence[int], storage_total: Sequence[int], link_type: Sequence[int], link_tx_rate: Sequence[int], link_rx_rate: Sequence[int], link_tx_max: Sequence[int], link_rx_max: Sequence[int], status_flags: int = 0, force_mavlink1: bool = False) -> None:
+        """
+        Hardware status sent by an onboard computer.
+
+        time_usec                 : Timestamp (UNIX Epoch time or time since system boot). The receiving end can infer timestamp format (since 1.1.1970 or since system boot) by checking for the magnitude of the number. [us] (type:uint64_t)
+        uptime                    : Time since system boot. [ms] (type:uint32_t)
+        type                      : Type of the onboard computer: 0: Mission computer primary, 1: Mission computer backup 1, 2: Mission computer backup 2, 3: Compute node, 4-5: Compute spares, 6-9: Payload computers. (type:uint8_t)
+        cpu_cores                 : CPU usage on the component in percent (100 - idle). A value of UINT8_MAX implies the field is unused. (type:uint8_t)
+        cpu_combined              : Combined CPU usage as the last 10 slices of 100 MS (a histogram). This allows to identify spikes in load that max out the system, but only for a short amount of time. A value of UINT8_MAX implies the field is unused. (type:uint8_t)
+        gpu_cores                 : GPU usage on the component in percent (100 - idle). A value of UINT8_MAX implies the field is unused. (type:uint8_t)
+        gpu_combined              : Combined GPU usage as the last 10 slices of 100 MS (a histogram). This allows to identify spikes in load that max out the system, but only for a short amount of time. A value of UINT8_MAX implies the field is unused. (type:uint8_t)
+        temperature_board         : Temperature of the board. A value of INT8_MAX implies the field is unused. [degC] (type:int8_t)
+        temperature_core          : Temperature of the CPU core. A value of INT8_MAX implies the field is unused. [degC] (type:int8_t)
+        fan_speed                 : Fan speeds. A value of INT16_MAX implies the field is unused. [rpm] (type:int16_t)
+        ram_usage                 : Amount of used RAM on the component system. A value of UINT32_MAX implies the field is unused. [MiB] (type:uint32_t)
+        ram_total                 : Total amount of RAM on the component system. A value of UINT32_MAX implies the field is unused. [MiB] (type:uint32_t)
+        storage_type              : Storage type: 0: HDD, 1: SSD, 2: EMMC, 3: SD card (non-removable), 4: SD card (removable). A value of UINT32_MAX implies the field is unused. (type:uint32_t)
+        storage_usage             : Amount of used storage space on the component system. A value of UINT32_MAX implies the field is unused. [MiB] (type:uint32_t)
+        storage_total             : Total amount of storage space on the component system. A value of UINT32_MAX implies the field is unused. [MiB] (type:uint32_t)
+        link_type                 : Link type: 0-9: UART, 10-19: Wired network, 20-29: Wifi, 30-39: Point-to-point proprietary, 40-49: Mesh proprietary (type:uint32_t)
+        link_tx_rate              : Network traffic from the component system. A value of UINT32_MAX implies the field is unused. [KiB/s] (type:uint32_t)
+        link_rx_rate              : Network traffic to the component system. A value of UINT32_MAX implies the field is unused. [KiB/s] (type:uint32_t)
+        link_tx_max               : Network capacity from the component system. A value of UINT32_MAX implies the field is unused. [KiB/s] (type:uint32_t)
+        link_rx_max               : Network capacity to the component system. A value of UINT32_MAX implies the field is unused. [KiB/s] (type:uint32_t)
+        status_flags              : Bitmap of status flags. (type:uint16_t, values:COMPUTER_STATUS_FLAGS)
+
+        """
+        self.send(self.onboard_computer_status_encode(time_usec, uptime, type, cpu_cores, cpu_combined, gpu_cores, gpu_combined, temperature_board, temperature_core, fan_speed, ram_usage, ram_total, storage_type, storage_usage, storage_total, link_type, link_tx_rate, link_rx_rate, link_tx_max, link_rx_max, status_flags), force_mavlink1=force_mavlink1)
+
+    def component_information_encode(self, time_boot_ms: int, general_metadata_file_crc: int, general_metadata_uri: bytes, peripherals_metadata_file_crc: int, peripherals_metadata_uri: bytes) -> MAVLink_component_information_message:
+        """
+        Component information message, which may be requested using
+        MAV_CMD_REQUEST_MESSAGE.
+
+        time_boot_ms              : Timestamp (time since system boot). [ms] (type:uint32_t)
+        general_metadata_file_crc        : CRC32 of the general metadata file (general_metadata_uri). (type:uint32_t)
+        general_metadata_uri        : MAVLink FTP URI for the general metadata file (COMP_METADATA_TYPE_GENERAL), which may be compressed with xz. The file contains general component metadata, and may contain URI links for additional metadata (see COMP_METADATA_TYPE). The information is static from boot, and may be generated at compile time. The string needs to be zero terminated. (type:char)
+        peripherals_metadata_file_crc        : CRC32 of peripherals metadata file (peripherals_metadata_uri). (type:uint32_t)
+        peripherals_metadata_uri        : (Optional) MAVLink FTP URI for the peripherals metadata file (COMP_METADATA_TYPE_PERIPHERALS), which may be compressed with xz. This contains data about "attached components" such as UAVCAN nodes. The peripherals are in a separate file because the information must be generated dynamically at runtime. The string needs to be zero terminated. (type:char)
+
+        """
+        return MAVLink_component_information_message(time_boot_ms, general_metadata_file_crc, general_metadata_uri, peripherals_metadata_file_crc, peripherals_metadata_uri)
+
+    def component_information_send(self, time_boot_ms: int, general_metadata_file_crc: int, general_metadata_uri: bytes, peripherals_metadata_file_crc: int, peripherals_metadata_uri: bytes, force_mavlink1: bool = False) -> None:
+        """
+        Component information message, which may be requested using
+        MAV_CMD_REQUEST_MESSAGE.
+
+        time_boot_ms              : Timestamp (time since system boot). [ms] (type:uint32_t)
+        general_metadata_file_crc        : CRC32 of the general metadata file (general_metadata_uri). (type:uint32_t)
+        general_metadata_uri        : MAVLink FTP URI for the general metadata file (COMP_METADATA_TYPE_GENERAL), which may be compressed with xz. The file contains general component metadata, and may contain URI links for additional metadata (see COMP_METADATA_TYPE). The information is static from boot, and may be generated at compile time. The string needs to be zero terminated. (type:char)
+        peripherals_metadata_file_crc        : CRC32 of peripherals metadata file (peripherals_metadata_uri). (type:uint32_t)
+        peripherals_metadata_uri        : (Optional) MAVLink FTP URI for the peripherals metadata file (COMP_METADATA_TYPE_PERIPHERALS), which may be compressed with xz. This contains data about "attached components" such as UAVCAN nodes. The peripherals are in a separate file because the information must be generated dynamically at runtime. The string needs to be zero terminated. (type:char)
+
+        """
+        self.send(self.component_information_encode(time_boot_ms, general_metadata_file_crc, general_metadata_uri, peripherals_metadata_file_crc, peripherals_metadata_uri), force_mavlink1=force_mavlink1)
+
+    def component_information_basic_encode(self, time_boot_ms: int, capabilities: int, time_manufacture_s: int, vendor_name: bytes, model_name: bytes, software_version: bytes, hardware_version: bytes, serial_number: bytes) -> MAVLink_component_information_basic_message:
+        """
+        Basic component information data. Should be requested using
+        MAV_CMD_REQUEST_MESSAGE on startup, or when required.
+
+        time_boot_ms              : Timestamp (time since system boot). [ms] (type:uint32_t)
+        capabilities              : Component capability flags (type:uint64_t, values:MAV_PROTOCOL_CAPABILITY)
+        time_manufacture_s        : Date of manufacture as a UNIX Epoch time (since 1.1.1970) in seconds. [s] (type:uint32_t)
+        vendor_name               : Name of the component vendor. Needs to be zero terminated. The field is optional and can be empty/all zeros. (type:char)
+        model_name                : Name of the component model. Needs to be zero terminated. The field is optional and can be empty/all zeros. (type:char)
+        software_version          : Software version. The recommended format is SEMVER: 'major.minor.patch'  (any format may be used). The field must be zero terminated if it has a value. The field is optional and can be empty/all zeros. (type:char)
+        hardware_version          : Hardware version. The recommended format is SEMVER: 'major.minor.patch'  (any format may be used). The field must be zero terminated if it has a value. The field is optional and can be empty/all zeros. (type:char)
+        serial_number             : Hardware serial number. The field must be zero terminated if it has a value. The field is optional and can be empty/all zeros. (type:char)
+
+        """
+        return MAVLink_component_information_basic_message(time_boot_ms, capabilities, time_manufacture_s, vendor_name, model_name, software_version, hardware_version, serial_number)
+
+    def component_information_basic_send(self, time_boot_ms: int, capabilities: int, time_manufacture_s: int, vendor_name: bytes, model_name: bytes, software_version: bytes, hardware_version: bytes, serial_number: bytes, force_mavlink1: bool = False) -> None:
+        """
+        Basic component information data. Should be requested using
+        MAV_CMD_REQUEST_MESSAGE on startup, or when required.
+
+        time_boot_ms              : Timestamp (time since system boot). [ms] (type:uint32_t)
+        capabilities              : Component capability flags (type:uint64_t, values:MAV_PROTOCOL_CAPABILITY)
+        time_manufacture_s        : Date of manufacture as a UNIX Epoch time (since 1.1.1970) in seconds. [s] (type:uint32_t)
+        vendor_name               : Name of the component vendor. Needs to be zero terminated. The field is optional and can be empty/all zeros. (type:char)
+        model_name                : Name of the component model. Needs to be zero terminated. The field is optional and can be empty/all zeros. (type:char)
+        software_version          : Software version. The recommended format is SEMVER: 'major.minor.patch'  (any format may be used). The field must be zero terminated if it has a value. The field is optional and can be empty/all zeros. (type:char)
+        hardware_version          : Hardware version. The recommended format is SEMVER: 'major.minor.patch'  (any format may be used). The field must be zero terminated if it has a value. The field is optional and can be empty/all zeros. (type:char)
+        serial_number             : Hardware serial number. The field must be zero terminated if it has a value. The field is optional and can be empty/all zeros. (type:char)
+
+        """
+        self.send(self.component_information_basic_encode(time_boot_ms, capabilities, time_manufacture_s, vendor_name, model_name, software_version, hardware_version, serial_number), force_mavlink1=force_mavlink1)
+
+    def component_metadata_encode(self, time_boot_ms: int, file_crc: int, uri: bytes) -> MAVLink_component_metadata_message:
+        """
+        Component metadata message, which may be requested using
+        MAV_CMD_REQUEST_MESSAGE.          This contains the MAVLink
+        FTP URI and CRC for the component's general metadata file.
+        The file must be hosted on the component, and may be xz
+        compressed.         The file CRC can be used for file caching.
+        The general metadata file can be read to get the locations of
+        other metadata files (COMP_METADATA_TYPE) and translations,
+        which may be hosted either on the vehicle or the internet.
+        For more information see:
+        https://mavlink.io/en/services/component_information.html.
+        Note: Camera components should use CAMERA_INFORMATION instead,
+        and autopilots may use both this message and
+        AUTOPILOT_VERSION.
+
+        time_boot_ms              : Timestamp (time since system boot). [ms] (type:uint32_t)
+        file_crc                  : CRC32 of the general metadata file. (type:uint32_t)
+        uri                       : MAVLink FTP URI for the general metadata file (COMP_METADATA_TYPE_GENERAL), which may be compressed with xz. The file contains general component metadata, and may contain URI links for additional metadata (see COMP_METADATA_TYPE). The information is static from boot, and may be generated at compile time. The string needs to be zero terminated. (type:char)
+
+        """
+        return MAVLink_component_metadata_message(time_boot_ms, file_crc, uri)
+
+    def component_metadata_send(self, time_boot_ms: int, file_crc: int, uri: bytes, force_mavlink1: bool = False) -> None:
+        """
+        Component metadata message, which may be requested using
+        MAV_CMD_REQUEST_MESSAGE.          This contains the MAVLink
+        FTP URI and CRC for the component's general metadata file.
+        The file must be hosted on the component, and may be xz
+        compressed.         The file CRC can be used for file caching.
+        The general metadata file can be read to get the locations of
+        other metadata files (COMP_METADATA_TYPE) and translations,
+        which may be hosted either on the vehicle or the internet.
+        For more information see:
+        https://mavlink.io/en/services/component_information.html.
+        Note: Camera components should use CAMERA_INFORMATION instead,
+        and autopilots may use both this message and
+        AUTOPILOT_VERSION.
+
+        time_boot_ms              : Timestamp (time since system boot). [ms] (type:uint32_t)
+        file_crc                  : CRC32 of the general metadata file. (type:uint32_t)
+        uri                       : MAVLink FTP URI for the general metadata file (COMP_METADATA_TYPE_GENERAL), which may be compressed with xz. The file contains general component metadata, and may contain URI links for additional metadata (see COMP_METADATA_TYPE). The information is static from boot, and may be generated at compile time. The string needs to be zero terminated. (type:char)
+
+        """
+        self.send(self.component_metadata_encode(time_boot_ms, file_crc, uri), force_mavlink1=force_mavlink1)
+
+    def play_tune_v2_encode(self, target_system: int, target_component: int, format: int, tune: bytes) -> MAVLink_play_tune_v2_message:
+        """
+        Play vehicle tone/tune (buzzer). Supersedes message PLAY_TUNE.
+
+        target_system             : System ID (type:uint8_t)
+        target_component          : Component ID (type:uint8_t)
+        format                    : Tune format (type:uint32_t, values:TUNE_FORMAT)
+        tune                      : Tune definition as a NULL-terminated string. (type:char)
+
+        """
+        return MAVLink_play_tune_v2_message(target_system, target_component, format, tune)
+
+    def play_tune_v2_send(self, target_system: int, target_component: int, format: int, tune: bytes, force_mavlink1: bool = False) -> None:
+        """
+        Play vehicle tone/tune (buzzer). Supersedes message PLAY_TUNE.
+
+        target_system             : System ID (type:uint8_t)
+        target_component          : Component ID (type:uint8_t)
+        format                    : Tune format (type:uint32_t, values:TUNE_FORMAT)
+        tune                      : Tune definition as a NULL-terminated string. (type:char)
+
+        """
+        self.send(self.play_tune_v2_encode(target_system, target_component, format, tune), force_mavlink1=force_mavlink1)
+
+    def supported_tunes_encode(self, target_system: int, target_component: int, format: int) -> MAVLink_supported_tunes_message:
+        """
+        Tune formats supported by vehicle. This should be emitted as response
+        to MAV_CMD_REQUEST_MESSAGE.
+
+        target_system             : System ID (type:uint8_t)
+        target_component          : Component ID (type:uint8_t)
+        format                    : Bitfield of supported tune formats. (type:uint32_t, values:TUNE_FORMAT)
+
+        """
+        return MAVLink_supported_tunes_message(target_system, target_component, format)
+
+    def supported_tunes_send(self, target_system: int, target_component: int, format: int, force_mavlink1: bool = False) -> None:
+        """
+        Tune formats supported by vehicle. This should be emitted as response
+        to MAV_CMD_REQUEST_MESSAGE.
+
+        target_system             : System ID (type:uint8_t)
+        target_component          : Component ID (type:uint8_t)
+        format                    : Bitfield of supported tune formats. (type:uint32_t, values:TUNE_FORMAT)
+
+        """
+        self.send(self.supported_tunes_encode(target_system, target_component, format), force_mavlink1=force_mavlink1)
+
+    def event_encode(self, destination_component: int, destination_system: int, id: int, event_time_boot_ms: int, sequence: int, log_levels: int, arguments: Sequence[int]) -> MAVLink_event_message:
+        """
+        Event message. Each new event from a particular component gets a new
+        sequence number. The same message might be sent multiple times
+        if (re-)requested. Most events are broadcast, some can be
+        specific to a target component (as receivers keep track of the
+        sequence for missed events, all events need to be broadcast.
+        Thus we use destination_component instead of
+        target_component).
+
+        destination_component        : Component ID (type:uint8_t)
+        destination_system        : System ID (type:uint8_t)
+        id                        : Event ID (as defined in the component metadata) (type:uint32_t)
+        event_time_boot_ms        : Timestamp (time since system boot when the event happened). [ms] (type:uint32_t)
+        sequence                  : Sequence number. (type:uint16_t)
+        log_levels                : Log levels: 4 bits MSB: internal (for logging purposes), 4 bits LSB: external. Levels: Emergency = 0, Alert = 1, Critical = 2, Error = 3, Warning = 4, Notice = 5, Info = 6, Debug = 7, Protocol = 8, Disabled = 9 (type:uint8_t)
+        arguments                 : Arguments (depend on event ID). (type:uint8_t)
+
+        """
+        return MAVLink_event_message(destination_component, destination_system, id, event_time_boot_ms, sequence, log_levels, arguments)
+
+    def event_send(self, destination_component: int, destination_system: int, id: int, event_time_boot_ms: int, sequence: int, log_levels: int, arguments: Sequence[int], force_mavlink1: bool = False) -> None:
+        """
+        Event message. Each new event from a particular component gets a new
+        sequence number. The same message might be sent multiple times
+        if (re-)requested. Most events are broadcast, some can be
+        specific to a target component (as receivers keep track of the
+        sequence for missed events, all events need to be broadcast.
+        Thus we use destination_component instead of
+        target_component).
+
+        destination_component        : Component ID (type:uint8_t)
+        destination_system        : System ID (type:uint8_t)
+        id                        : Event ID (as defined in the component metadata) (type:uint32_t)
+        event_time_boot_ms        : Timestamp (time since system boot when the event happened). [ms] (type:uint32_t)
+        sequence                  : Sequence number. (type:uint16_t)
+        log_levels                : Log levels: 4 bits MSB: internal (for logging purposes), 4 bits LSB: external. Levels: Emergency = 0, Alert = 1, Critical = 2, Error = 3, Warning = 4, Notice = 5, Info = 6, Debug = 7, Protocol = 8, Disabled = 9 (type:uint8_t)
+        arguments                 : Arguments (depend on event ID). (type:uint8_t)
+
+        """
+        self.send(self.event_encode(destination_component, destination_system, id, event_time_boot_ms, sequence, log_levels, arguments), force_mavlink1=force_mavlink1)
+
+    def current_event_sequence_encode(self, sequence: int, flags: int) -> MAVLink_current_event_sequence_message:
+        """
+        Regular broadcast for the current latest event sequence number for a
+        component. This is used to check for dropped events.
+
+        sequence                  : Sequence number. (type:uint16_t)
+        flags                     : Flag bitset. (type:uint8_t, values:MAV_EVENT_CURRENT_SEQUENCE_FLAGS)
+
+        """
+        return MAVLink_current_event_sequence_message(sequence, flags)
+
+    def current_event_sequence_send(self, sequence: int, flags: int, force_mavlink1: bool = False) -> None:
+        """
+        Regular broadcast for the current latest event sequence number for a
+        component. This is used to check for dropped events.
+
+        sequence                  : Sequence number. (type:uint16_t)
+        flags                     : Flag bitset. (type:uint8_t, values:MAV_EVENT_CURRENT_SEQUENCE_FLAGS)
+
+        """
+        self.send(self.current_event_sequence_encode(sequence, flags), force_mavlink1=force_mavlink1)
+
+    def request_event_encode(self, target_system: int, target_component: int, first_sequence: int, last_sequence: int) -> MAVLink_request_event_message:
+        """
+        Request one or more events to be (re-)sent. If
+        first_sequence==last_sequence, only a single event is
+        requested. Note that first_sequence can be larger than
+        last_sequence (because the sequence number can wrap). Each
+        sequence will trigger an EVENT or EVENT_ERROR response.
+
+        target_system             : System ID (type:uint8_t)
+        target_component          : Component ID (type:uint8_t)
+        first_sequence            : First sequence number of the requested event. (type:uint16_t)
+        last_sequence             : Last sequence number of the requested event. (type:uint16_t)
+
+        """
+        return MAVLink_request_event_message(target_system, target_component, first_sequence, last_sequence)
+
+    def request_event_send(self, target_system: int, target_component: int, first_sequence: int, last_sequence: int, force_mavlink1: bool = False) -> None:
+        """
+        Request one or more events to be (re-)sent. If
+        first_sequence==last_sequence, only a single event is
+        requested. Note that first_sequence can be larger than
+        last_sequence (because the sequence number can wrap). Each
+        sequence will trigger an EVENT or EVENT_ERROR response.
+
+        target_system             : System ID (type:uint8_t)
+        target_component          : Component ID (type:uint8_t)
+        first_sequence            : First sequence number of the requested event. (type:uint16_t)
+        last_sequence             : Last sequence number of the requested event. (type:uint16_t)
+
+        """
+        self.send(self.request_event_encode(target_system, target_component, first_sequence, last_sequence), force_mavlink1=force_mavlink1)
+
+    def response_event_error_encode(self, target_system: int, target_component: int, sequence: int, sequence_oldest_available: int, reason: int) -> MAVLink_response_event_error_message:
+        """
+        Response to a REQUEST_EVENT in case of an error (e.g. the event is not
+        available anymore).
+
+        target_system             : System ID (type:uint8_t)
+        target_component          : Component ID (type:uint8_t)
+        sequence                  : Sequence number. (type:uint16_t)
+        sequence_oldest_available        : Oldest Sequence number that is still available after the sequence set in REQUEST_EVENT. (type:uint16_t)
+        reason                    : Error reason. (type:uint8_t, values:MAV_EVENT_ERROR_REASON)
+
+        """
+        return MAVLink_response_event_error_message(target_system, target_component, sequence, sequence_oldest_available, reason)
+
+    def response_event_error_send(self, target_system: int, target_component: int, sequence: int, sequence_oldest_available: int, reason: int, force_mavlink1: bool = False) -> None:
+        """
+        Response to a REQUEST_EVENT in case of an error (e.g. the event is not
+        available anymore).
+
+        target_system             : System ID (type:uint8_t)
+        target_component          : Component ID (type:uint8_t)
+        sequence                  : Sequence number. (type:uint16_t)
+        sequence_oldest_available        : Oldest Sequence number that is still available after the sequence set in REQUEST_EVENT. (type:uint16_t)
+        reason                    : Error reason. (type:uint8_t, values:MAV_EVENT_ERROR_REASON)
+
+        """
+        self.send(self.response_event_error_encode(target_system, target_component, sequence, sequence_oldest_available, reason), force_mavlink1=force_mavlink1)
+
+    def available_modes_encode(self, number_modes: int, mode_index: int, standard_mode: int, custom_mode: int, properties: int, mode_name: bytes) -> MAVLink_available_modes_message:
+        """
+        Information about a flight mode.          The message can be
+        enumerated to get information for all modes, or requested for
+        a particular mode, using MAV_CMD_REQUEST_MESSAGE.
+        Specify 0 in param2 to request that the message is emitted for
+        all available modes or the specific index for just one mode.
+        The modes must be available/settable for the current
+        vehicle/frame type.         Each mode should only be emitted
+        once (even if it is both standard and custom).         Note
+        that the current mode should be emitted in CURRENT_MODE, and
+        that if the mode list can change then AVAILABLE_MODES_MONITOR
+        must be emitted on first change and subsequently streamed.
+        See https://mavlink.io/en/services/standard_modes.html
+
+        number_modes              : The total number of available modes for the current vehicle type. (type:uint8_t)
+        mode_index                : The current mode index within number_modes, indexed from 1. The index is not guaranteed to be persistent, and may change between reboots or if the set of modes change. (type:uint8_t)
+        standard_mode             : Standard mode. (type:uint8_t, values:MAV_STANDARD_MODE)
+        custom_mode               : A bitfield for use for autopilot-specific flags (type:uint32_t)
+        properties                : Mode properties. (type:uint32_t, values:MAV_MODE_PROPERTY)
+        mode_name                 : Name of custom mode, with null termination character. Should be omitted for standard modes. (type:char)
+
+        """
+        return MAVLink_available_modes_message(number_modes, mode_index, standard_mode, custom_mode, properties, mode_name)
+
+    def available_modes_send(self, number_modes: int, mode_index: int, standard_mode: int, custom_mode: int, properties: int, mode_name: bytes, force_mavlink1: bool = False) -> None:
+        """
+        Information about a flight mode.          The message can be
+        enumerated to get information for all modes, or requested for
+        a particular mode, using MAV_CMD_REQUEST_MESSAGE.
+        Specify 0 in param2 to request that the message is emitted for
+        all available modes or the specific index for just one mode.
+        The modes must be available/settable for the current
+        vehicle/frame type.         Each mode should only be emitted
+        once (even if it is both standard and custom).         Note
+        that the current mode should be emitted in CURRENT_MODE, and
+        that if the mode list can change then AVAILABLE_MODES_MONITOR
+        must be emitted on first change and subsequently streamed.
+        See https://mavlink.io/en/services/standard_modes.html
+
+        number_modes              : The total number of available modes for the current vehicle type. (type:uint8_t)
+        mode_index                : The current mode index within number_modes, indexed from 1. The index is not guaranteed to be persistent, and may change between reboots or if the set of modes change. (type:uint8_t)
+        standard_mode             : Standard mode. (type:uint8_t, values:MAV_STANDARD_MODE)
+        custom_mode               : A bitfield for use for autopilot-specific flags (type:uint32_t)
+        properties                : Mode properties. (type:uint32_t, values:MAV_MODE_PROPERTY)
+        mode_name                 : Name of custom mode, with null termination character. Should be omitted for standard modes. (type:char)
+
+        """
+        self.send(self.available_modes_encode(number_modes, mode_index, standard_mode, custom_mode, properties, mode_name), force_mavlink1=force_mavlink1)
+
+    def current_mode_encode(self, standard_mode: int, custom_mode: int, intended_custom_mode: int) -> MAVLink_current_mode_message:
+        """
+        Get the current mode.         This should be emitted on any mode
+        change, and broadcast at low rate (nominally 0.5 Hz).
+        It may be requested using MAV_CMD_REQUEST_MESSAGE.         See
+        https://mavlink.io/en/services/standard_modes.html
+
+        standard_mode             : Standard mode. (type:uint8_t, values:MAV_STANDARD_MODE)
+        custom_mode               : A bitfield for use for autopilot-specific flags (type:uint32_t)
+        intended_custom_mode        : The custom_mode of the mode that was last commanded by the user (for example, with MAV_CMD_DO_SET_STANDARD_MODE, MAV_CMD_DO_SET_MODE or via RC). This should usually be the same as custom_mode. It will be different if the vehicle is unable to enter the intended mode, or has left that mode due to a failsafe condition. 0 indicates the intended custom mode is unknown/not supplied (type:uint32_t)
+
+        """
+        return MAVLink_current_mode_message(standard_mode, custom_mode, intended_custom_mode)
+
+    def current_mode_send(self, standard_mode: int, custom_mode: int, intended_custom_mode: int, force_mavlink1: bool = False) -> None:
+        """
+        Get the current mode.         This should be emitted on any mode
+        change, and broadcast at low rate (nominally 0.5 Hz).
+        It may be requested using MAV_CMD_REQUEST_MESSAGE.         See
+        https://mavlink.io/en/services/standard_modes.html
+
+        standard_mode             : Standard mode. (type:uint8_t, values:MAV_STANDARD_MODE)
+        custom_mode               : A bitfield for use for autopilot-specific flags (type:uint32_t)
+        intended_custom_mode        : The custom_mode of the mode that was last commanded by the user (for example, with MAV_CMD_DO_SET_STANDARD_MODE, MAV_CMD_DO_SET_MODE or via RC). This should usually be the same as custom_mode. It will be different if the vehicle is unable to enter the intended mode, or has left that mode due to a failsafe condition. 0 indicates the intended custom mode is unknown/not supplied (type:uint32_t)
+
+        """
+        self.send(self.current_mode_encode(standard_mode, custom_mode, intended_custom_mode), force_mavlink1=force_mavlink1)
+
+    def available_modes_monitor_encode(self, seq: int) -> MAVLink_available_modes_monitor_message:
+        """
+        A change to the sequence number indicates that the set of
+        AVAILABLE_MODES has changed.         A receiver must re-
+        request all available modes whenever the sequence number
+        changes.         This is only emitted after the first change
+        and should then be broadcast at low rate (nominally 0.3 Hz)
+        and on change.         See
+        https://mavlink.io/en/services/standard_modes.html
+
+        seq                       : Sequence number. The value iterates sequentially whenever AVAILABLE_MODES changes (e.g. support for a new mode is added/removed dynamically). (type:uint8_t)
+
+        """
+        return MAVLink_available_modes_monitor_message(seq)
+
+    def available_modes_monitor_send(self, seq: int, force_mavlink1: bool = False) -> None:
+        """
+        A change to the sequence number indicates that the set of
+        AVAILABLE_MODES has changed.         A receiver must re-
+        request all available modes whenever the sequence number
+        changes.         This is only emitted after the first change
+        and should then be broadcast at low rate (nominally 0.3 Hz)
+        and on change.         See
+        https://mavlink.io/en/services/standard_modes.html
+
+        seq                       : Sequence number. The value iterates sequentially whenever AVAILABLE_MODES changes (e.g. support for a new mode is added/removed dynamically). (type:uint8_t)
+
+        """
+        self.send(self.available_modes_monitor_encode(seq), force_mavlink1=force_mavlink1)
+
+    def illuminator_status_encode(self, uptime_ms: int, enable: int, mode_bitmask: int, error_status: int, mode: int, brightness: float, strobe_period: float, strobe_duty_cycle: float, temp_c: float, min_strobe_period: float, max_strobe_period: float) -> MAVLink_illuminator_status_message:
+        """
+        Illuminator status
+
+        uptime_ms                 : Time since the start-up of the illuminator in ms [ms] (type:uint32_t)
+        enable                    : 0: Illuminators OFF, 1: Illuminators ON (type:uint8_t)
+        mode_bitmask              : Supported illuminator modes (type:uint8_t, values:ILLUMINATOR_MODE)
+        error_status              : Errors (type:uint32_t, values:ILLUMINATOR_ERROR_FLAGS)
+        mode                      : Illuminator mode (type:uint8_t, values:ILLUMINATOR_MODE)
+        brightness                : Illuminator brightness [%] (type:float)
+        strobe_period             : Illuminator strobing period in seconds [s] (type:float)
+        strobe_duty_cycle         : Illuminator strobing duty cycle [%] (type:float)
+        temp_c                    : Temperature in Celsius (type:float)
+        min_strobe_period         : Minimum strobing period in seconds [s] (type:float)
+        max_strobe_period         : Maximum strobing period in seconds [s] (type:float)
+
+        """
+        return MAVLink_illuminator_status_message(uptime_ms, enable, mode_bitmask, error_status, mode, brightness, strobe_period, strobe_duty_cycle, temp_c, min_strobe_period, max_strobe_period)
+
+    def illuminator_status_send(self, uptime_ms: int, enable: int, mode_bitmask: int, error_status: int, mode: int, brightness: float, strobe_period: float, strobe_duty_cycle: float, temp_c: float, min_strobe_period: float, max_strobe_period: float, force_mavlink1: bool = False) -> None:
+        """
+        Illuminator status
+
+        uptime_ms                 : Time since the start-up of the illuminator in ms [ms] (type:uint32_t)
+        enable                    : 0: Illuminators OFF, 1: Illuminators ON (type:uint8_t)
+        mode_bitmask              : Supported illuminator modes (type:uint8_t, values:ILLUMINATOR_MODE)
+        error_status              : Errors (type:uint32_t, values:ILLUMINATOR_ERROR_FLAGS)
+        mode                      : Illuminator mode (type:uint8_t, values:ILLUMINATOR_MODE)
+        brightness                : Illuminator brightness [%] (type:float)
+        strobe_period             : Illuminator strobing period in seconds [s] (type:float)
+        strobe_duty_cycle         : Illuminator strobing duty cycle [%] (type:float)
+        temp_c                    : Temperature in Celsius (type:float)
+        min_strobe_period         : Minimum strobing period in seconds [s] (type:float)
+        max_strobe_period         : Maximum strobing period in seconds [s] (type:float)
+
+        """
+        self.send(self.illuminator_status_encode(uptime_ms, enable, mode_bitmask, error_status, mode, brightness, strobe_period, strobe_duty_cycle, temp_c, min_strobe_period, max_strobe_period), force_mavlink1=force_mavlink1)
 
     def canfd_frame_encode(self, target_system: int, target_component: int, bus: int, len: int, id: int, data: Sequence[int]) -> MAVLink_canfd_frame_message:
         """
@@ -24656,64 +26908,6 @@ class MAVLink(object):
 
         """
         self.send(self.can_filter_modify_encode(target_system, target_component, bus, operation, num_ids, ids), force_mavlink1=force_mavlink1)
-
-    def onboard_computer_status_encode(self, time_usec: int, uptime: int, type: int, cpu_cores: Sequence[int], cpu_combined: Sequence[int], gpu_cores: Sequence[int], gpu_combined: Sequence[int], temperature_board: int, temperature_core: Sequence[int], fan_speed: Sequence[int], ram_usage: int, ram_total: int, storage_type: Sequence[int], storage_usage: Sequence[int], storage_total: Sequence[int], link_type: Sequence[int], link_tx_rate: Sequence[int], link_rx_rate: Sequence[int], link_tx_max: Sequence[int], link_rx_max: Sequence[int], status_flags: int = 0) -> MAVLink_onboard_computer_status_message:
-        """
-        Hardware status sent by an onboard computer.
-
-        time_usec                 : Timestamp (UNIX Epoch time or time since system boot). The receiving end can infer timestamp format (since 1.1.1970 or since system boot) by checking for the magnitude of the number. [us] (type:uint64_t)
-        uptime                    : Time since system boot. [ms] (type:uint32_t)
-        type                      : Type of the onboard computer: 0: Mission computer primary, 1: Mission computer backup 1, 2: Mission computer backup 2, 3: Compute node, 4-5: Compute spares, 6-9: Payload computers. (type:uint8_t)
-        cpu_cores                 : CPU usage on the component in percent (100 - idle). A value of UINT8_MAX implies the field is unused. (type:uint8_t)
-        cpu_combined              : Combined CPU usage as the last 10 slices of 100 MS (a histogram). This allows to identify spikes in load that max out the system, but only for a short amount of time. A value of UINT8_MAX implies the field is unused. (type:uint8_t)
-        gpu_cores                 : GPU usage on the component in percent (100 - idle). A value of UINT8_MAX implies the field is unused. (type:uint8_t)
-        gpu_combined              : Combined GPU usage as the last 10 slices of 100 MS (a histogram). This allows to identify spikes in load that max out the system, but only for a short amount of time. A value of UINT8_MAX implies the field is unused. (type:uint8_t)
-        temperature_board         : Temperature of the board. A value of INT8_MAX implies the field is unused. [degC] (type:int8_t)
-        temperature_core          : Temperature of the CPU core. A value of INT8_MAX implies the field is unused. [degC] (type:int8_t)
-        fan_speed                 : Fan speeds. A value of INT16_MAX implies the field is unused. [rpm] (type:int16_t)
-        ram_usage                 : Amount of used RAM on the component system. A value of UINT32_MAX implies the field is unused. [MiB] (type:uint32_t)
-        ram_total                 : Total amount of RAM on the component system. A value of UINT32_MAX implies the field is unused. [MiB] (type:uint32_t)
-        storage_type              : Storage type: 0: HDD, 1: SSD, 2: EMMC, 3: SD card (non-removable), 4: SD card (removable). A value of UINT32_MAX implies the field is unused. (type:uint32_t)
-        storage_usage             : Amount of used storage space on the component system. A value of UINT32_MAX implies the field is unused. [MiB] (type:uint32_t)
-        storage_total             : Total amount of storage space on the component system. A value of UINT32_MAX implies the field is unused. [MiB] (type:uint32_t)
-        link_type                 : Link type: 0-9: UART, 10-19: Wired network, 20-29: Wifi, 30-39: Point-to-point proprietary, 40-49: Mesh proprietary (type:uint32_t)
-        link_tx_rate              : Network traffic from the component system. A value of UINT32_MAX implies the field is unused. [KiB/s] (type:uint32_t)
-        link_rx_rate              : Network traffic to the component system. A value of UINT32_MAX implies the field is unused. [KiB/s] (type:uint32_t)
-        link_tx_max               : Network capacity from the component system. A value of UINT32_MAX implies the field is unused. [KiB/s] (type:uint32_t)
-        link_rx_max               : Network capacity to the component system. A value of UINT32_MAX implies the field is unused. [KiB/s] (type:uint32_t)
-        status_flags              : Bitmap of status flags. (type:uint16_t, values:COMPUTER_STATUS_FLAGS)
-
-        """
-        return MAVLink_onboard_computer_status_message(time_usec, uptime, type, cpu_cores, cpu_combined, gpu_cores, gpu_combined, temperature_board, temperature_core, fan_speed, ram_usage, ram_total, storage_type, storage_usage, storage_total, link_type, link_tx_rate, link_rx_rate, link_tx_max, link_rx_max, status_flags)
-
-    def onboard_computer_status_send(self, time_usec: int, uptime: int, type: int, cpu_cores: Sequence[int], cpu_combined: Sequence[int], gpu_cores: Sequence[int], gpu_combined: Sequence[int], temperature_board: int, temperature_core: Sequence[int], fan_speed: Sequence[int], ram_usage: int, ram_total: int, storage_type: Sequence[int], storage_usage: Sequence[int], storage_total: Sequence[int], link_type: Sequence[int], link_tx_rate: Sequence[int], link_rx_rate: Sequence[int], link_tx_max: Sequence[int], link_rx_max: Sequence[int], status_flags: int = 0, force_mavlink1: bool = False) -> None:
-        """
-        Hardware status sent by an onboard computer.
-
-        time_usec                 : Timestamp (UNIX Epoch time or time since system boot). The receiving end can infer timestamp format (since 1.1.1970 or since system boot) by checking for the magnitude of the number. [us] (type:uint64_t)
-        uptime                    : Time since system boot. [ms] (type:uint32_t)
-        type                      : Type of the onboard computer: 0: Mission computer primary, 1: Mission computer backup 1, 2: Mission computer backup 2, 3: Compute node, 4-5: Compute spares, 6-9: Payload computers. (type:uint8_t)
-        cpu_cores                 : CPU usage on the component in percent (100 - idle). A value of UINT8_MAX implies the field is unused. (type:uint8_t)
-        cpu_combined              : Combined CPU usage as the last 10 slices of 100 MS (a histogram). This allows to identify spikes in load that max out the system, but only for a short amount of time. A value of UINT8_MAX implies the field is unused. (type:uint8_t)
-        gpu_cores                 : GPU usage on the component in percent (100 - idle). A value of UINT8_MAX implies the field is unused. (type:uint8_t)
-        gpu_combined              : Combined GPU usage as the last 10 slices of 100 MS (a histogram). This allows to identify spikes in load that max out the system, but only for a short amount of time. A value of UINT8_MAX implies the field is unused. (type:uint8_t)
-        temperature_board         : Temperature of the board. A value of INT8_MAX implies the field is unused. [degC] (type:int8_t)
-        temperature_core          : Temperature of the CPU core. A value of INT8_MAX implies the field is unused. [degC] (type:int8_t)
-        fan_speed                 : Fan speeds. A value of INT16_MAX implies the field is unused. [rpm] (type:int16_t)
-        ram_usage                 : Amount of used RAM on the component system. A value of UINT32_MAX implies the field is unused. [MiB] (type:uint32_t)
-        ram_total                 : Total amount of RAM on the component system. A value of UINT32_MAX implies the field is unused. [MiB] (type:uint32_t)
-        storage_type              : Storage type: 0: HDD, 1: SSD, 2: EMMC, 3: SD card (non-removable), 4: SD card (removable). A value of UINT32_MAX implies the field is unused. (type:uint32_t)
-        storage_usage             : Amount of used storage space on the component system. A value of UINT32_MAX implies the field is unused. [MiB] (type:uint32_t)
-        storage_total             : Total amount of storage space on the component system. A value of UINT32_MAX implies the field is unused. [MiB] (type:uint32_t)
-        link_type                 : Link type: 0-9: UART, 10-19: Wired network, 20-29: Wifi, 30-39: Point-to-point proprietary, 40-49: Mesh proprietary (type:uint32_t)
-        link_tx_rate              : Network traffic from the component system. A value of UINT32_MAX implies the field is unused. [KiB/s] (type:uint32_t)
-        link_rx_rate              : Network traffic to the component system. A value of UINT32_MAX implies the field is unused. [KiB/s] (type:uint32_t)
-        link_tx_max               : Network capacity from the component system. A value of UINT32_MAX implies the field is unused. [KiB/s] (type:uint32_t)
-        link_rx_max               : Network capacity to the component system. A value of UINT32_MAX implies the field is unused. [KiB/s] (type:uint32_t)
-        status_flags              : Bitmap of status flags. (type:uint16_t, values:COMPUTER_STATUS_FLAGS)
-
-        """
-        self.send(self.onboard_computer_status_encode(time_usec, uptime, type, cpu_cores, cpu_combined, gpu_cores, gpu_combined, temperature_board, temperature_core, fan_speed, ram_usage, ram_total, storage_type, storage_usage, storage_total, link_type, link_tx_rate, link_rx_rate, link_tx_max, link_rx_max, status_flags), force_mavlink1=force_mavlink1)
 
     def wheel_distance_encode(self, time_usec: int, count: int, distance: Sequence[float]) -> MAVLink_wheel_distance_message:
         """

@@ -253,8 +253,9 @@ class Handler:
                                                 getattr(msg, "mission_type", 0)))
 
     def _timesync(self, ep, msg, t_us):
+        # the reply is addressed to the requester (TIMESYNC's target fields, as PX4's Timesync.cpp does)
         if msg.tc1 == 0:
-            ep.send(mav.MAVLink_timesync_message(t_us * 1000, msg.ts1))
+            ep.send(mav.MAVLink_timesync_message(t_us * 1000, msg.ts1, msg.get_srcSystem(), msg.get_srcComponent()))
 
     def _ftp(self, ep, msg, t_us):
         """MAVLink FTP with no file system: sessions ACK, every path NAKs FileNotFound.
