@@ -25,6 +25,7 @@ import numpy as np
 
 from companion.errors import CompanionError
 from companion.link.client import MavlinkClient
+from companion.link.gripper import PayloadRelease
 from companion.control_loop import build_loop, command_vector
 from companion.link.encode import neutral_setpoint
 from mavlink_defs.mav import mav
@@ -288,6 +289,7 @@ def fly(opts: FlightOptions) -> FlightResult:
         t_pre = None
         t_end = None
         pc = None
+        payload = None
         last_print = time.monotonic()
         rec = recording.rec
         while phase != "done":
@@ -348,6 +350,7 @@ def fly(opts: FlightOptions) -> FlightResult:
                     # Start the flight at this state: OFFBOARD is requested, and this state is
                     # answered with the controller's first setpoint (PX4 wants setpoints first).
                     loop.start(state)
+                    payload = PayloadRelease(loop.traj.events)
                     fly_wall0, fly_sim0 = time.monotonic(), state.t
                     _event(rec, recording.t_ns, "fly_start", t=state.t, time_usec=t_us)
                     pc = client.command(mav.MAV_CMD_DO_SET_MODE, mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
@@ -383,6 +386,9 @@ def fly(opts: FlightOptions) -> FlightResult:
                     _event(rec, recording.t_ns, "fly_end", t=state.t)
                     fly_wall = time.monotonic() - fly_wall0
                     fly_sim = state.t - fly_sim0
+                ev = payload.step(client, smp.t, state.t)     # DO_GRIPPER goes out before this setpoint
+                if ev is not None:
+                    _event(rec, recording.t_ns, ev, t=state.t, **payload.to_json())
                 client.send(sp)
             if opts.progress and time.monotonic() - last_print > 1.0:
                 last_print = time.monotonic()
@@ -453,6 +459,8 @@ def fly(opts: FlightOptions) -> FlightResult:
         st = np.asarray(step_times) * 1e6
         extra["controller_step_us"] = {"median": float(np.median(st)), "p99": float(np.percentile(st, 99))}
     extra["steps"] = len(step_times)
+    if payload is not None and payload.to_json() is not None:
+        extra["payload_release"] = payload.to_json()
     extra["link_frames"] = link_counts
     extra["rejected"] = rejected
     if proxy_counts is not None:

@@ -31,6 +31,8 @@ __all__ = ["LinkSpec", "Runner", "RunnerOptions"]
 log = logging.getLogger("sitl")
 
 TRUTH_RATE_HZ = 50.0
+EVENT_SCHEMA = {"type": "object", "properties": {"event": {"type": "string"}, "t": {"type": "number"}},
+                "required": ["event", "t"]}
 REJECT_REPORT_S = 1.0    # s of sim time between STATUSTEXT reports of rejected input (rate limit)
 SPIN_S = 500e-6          # wall s of busy polling for a lockstep answer before blocking in select()
 
@@ -220,6 +222,16 @@ class Runner:
         q_enu = q_enu_flu_from_ned_frd(truth["q"])
         rec.frame_transform(t_ns, "world", "base_link", p_enu, q_enu)
 
+    def _drop_payload(self) -> None:
+        """The gripper opened (DO_GRIPPER release): the payload leaves the plant at this instant."""
+        mass_before = self.veh.mass
+        self.veh.release_payload()
+        log.info("payload released at t=%.3f s: %.3f -> %.3f kg", self.t_us * 1e-6, mass_before, self.veh.mass)
+        if self.recorder is not None:
+            self.recorder.json("/sitl/events", "sitl.Event", EVENT_SCHEMA,
+                               {"event": "payload_release", "t": self.t_us * 1e-6, "mass_before_kg": mass_before,
+                                "mass_after_kg": self.veh.mass}, timebase.ns_from_s(self.t_us * 1e-6))
+
     def run(self) -> int:
         """Loop until stopped (blocking on the links between steps); returns the exit code."""
         try:
@@ -283,6 +295,8 @@ class Runner:
             if self.hold_until_offboard and fc.offboard_active:
                 self.hold_until_offboard = False
                 veh.hold(False)
+            if fc.gripper.take_drop():
+                self._drop_payload()        # before this step: the command arrived before its answer
             wrench = fc.update(self.t_us * 1e-6, dt, est)
             veh.step(wrench, fc.armed)
             self.t_us += dt_us

@@ -52,10 +52,13 @@ def result_name(res: int) -> str:
 
 
 class PendingCommand:
-    __slots__ = ("cmd", "params", "sent_at", "attempts", "result", "text")
+    __slots__ = ("cmd", "params", "sent_at", "attempts", "result", "text", "optional", "timed_out", "in_progress")
 
-    def __init__(self, cmd: int, params: tuple) -> None:
+    def __init__(self, cmd: int, params: tuple, optional: bool = False) -> None:
         self.cmd, self.params = cmd, params
+        self.optional = optional      # an unanswered optional command is dropped, not an error
+        self.timed_out = False
+        self.in_progress = False      # ACK IN_PROGRESS came: the final answer follows, no retries (MAVLink spec)
         self.sent_at = 0.0
         self.attempts = 0
         self.result: int | None = None
@@ -145,7 +148,9 @@ class MavlinkClient:
                     self.rejected["wrong_target"] += 1      # an ACK for someone else's command
                     continue
                 p = self.pending.get(m.command)
-                if p is not None and m.result != mav.MAV_RESULT_IN_PROGRESS:
+                if p is not None and m.result == mav.MAV_RESULT_IN_PROGRESS:
+                    p.in_progress = True
+                elif p is not None:
                     p.result = m.result
             elif mid == mav.MAVLINK_MSG_ID_ODOMETRY:
                 if m.get_srcComponent() != self.target[1] or not plausible_odometry(m):
@@ -189,10 +194,12 @@ class MavlinkClient:
                 self.poll()
 
     # -- commands --------------------------------------------------------------------------
-    def command(self, cmd: int, *params: float) -> PendingCommand:
-        """Send COMMAND_LONG now and track it; retried by ``service_commands``."""
+    def command(self, cmd: int, *params: float, optional: bool = False) -> PendingCommand:
+        """Send COMMAND_LONG now and track it; retried by ``service_commands``.
+
+        ``optional``: when the retries go unanswered, mark it ``timed_out`` instead of raising."""
         p7 = tuple(float(x) for x in params) + (0.0,) * (7 - len(params))
-        pc = PendingCommand(cmd, p7)
+        pc = PendingCommand(cmd, p7, optional)
         self.pending[cmd] = pc
         self._send_command(pc)
         return pc
@@ -207,9 +214,12 @@ class MavlinkClient:
         """Retry commands whose ACK is late; raise CommandTimeout when retries are used up."""
         now = time.monotonic()
         for pc in list(self.pending.values()):
-            if pc.result is None and now - pc.sent_at > self.ack_timeout_s:
+            if pc.result is None and not pc.in_progress and now - pc.sent_at > self.ack_timeout_s:
                 if pc.attempts > self.retries:
                     del self.pending[pc.cmd]
+                    if pc.optional:
+                        pc.timed_out = True
+                        continue
                     raise CommandTimeout(command_name(pc.cmd), pc.attempts, self.ack_timeout_s)
                 self._send_command(pc)
 

@@ -25,6 +25,7 @@ from mavlink_defs.vehicle import Vehicle
 
 from sitl.fc.attitude_control import AttitudeControl
 from sitl.fc.commander import Commander, CommandResult
+from sitl.fc.gripper import Gripper
 from sitl.fc.land_detector import LandDetector
 from sitl.fc.navigator import Navigator
 from sitl.fc.offboard import (ActuatorSetpoint, AttitudeSetpoint, OffboardWatchdog,
@@ -88,6 +89,7 @@ class FlightController:
         self._cm = Commander(self.params, self._wd, self._nav, armed=initially_armed,
                              origin_alt_amsl=origin_alt_amsl)
         self._ld = LandDetector(landed=not initially_armed)
+        self.gripper = Gripper(vehicle.payload_mass > 0.0)
         self._att = AttitudeControl()
         self._rate = RateControl()
         self._pos = PositionControl()
@@ -146,8 +148,11 @@ class FlightController:
 
         ARM_DISARM (400, param2 21196 forces), DO_SET_MODE (176, param2/3 PX4 main/sub), NAV_TAKEOFF
         (22, param7 altitude AMSL or NaN → MIS_TAKEOFF_ALT above home), NAV_LAND (21),
-        NAV_RETURN_TO_LAUNCH (20), DO_SET_HOME (179, param1 = 1). Others → UNSUPPORTED.
+        NAV_RETURN_TO_LAUNCH (20), DO_SET_HOME (179, param1 = 1), DO_GRIPPER (211, ``Gripper``).
+        Others → UNSUPPORTED.
         """
+        if int(command) == mav.MAV_CMD_DO_GRIPPER:
+            return CommandResult(*self.gripper.handle(params, float(t)))
         return self._cm.handle_command(int(command), params, float(t))
 
     def on_actuator_setpoint(self, t: float, controls: Sequence[float]) -> bool:
