@@ -7,13 +7,13 @@ lockstep over loopback UDP, both sides recorded and merged.
 
 from __future__ import annotations
 
-import json
-import subprocess
-import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
+from companion.flight import FlightOptions, fly
+from harness.engine import fly_in_process
 from mavlink_defs.mav import mav
 from mavlink_defs.recording.reader import iter_json, iter_raw
 from mavlink_defs.scenario import load_scenario
@@ -48,17 +48,16 @@ def _messages(log: Path, direction: str) -> list[tuple[int, object]]:
 
 @pytest.fixture(scope="module")
 def flight(tmp_path_factory):
+    """(recording, FlightResult, scenario path) of the short delivery over UDP in lockstep."""
     d = tmp_path_factory.mktemp("delivery")
-    log, out = d / "flight.mcap", d / "result.json"
-    p = subprocess.run([sys.executable, "-m", "companion", "fly", "--scenario", str(_short_delivery(d / "s.toml")),
-                        "--mode", "attitude", "--quiet", "--log", str(log), "--json", str(out)],
-                       capture_output=True, text=True, timeout=600)
-    assert p.returncode == 0, p.stderr[-2000:]
-    return log, json.loads(out.read_text())
+    log, sc = d / "flight.mcap", _short_delivery(d / "s.toml")
+    res = fly(FlightOptions(scenario=str(sc), mode="attitude", log_path=str(log), progress=False))
+    return log, res, sc
 
 
 def test_release_command_ack_and_mass_drop_at_the_event(flight):
-    log, result = flight
+    log, res, _ = flight
+    result = res.to_json()
     assert result["completed"], result.get("reason")
     # the command: one DO_GRIPPER release, sent with the state at the event's trajectory time
     cmds = [(t, m) for t, m in _messages(log, "companion.tx")
@@ -94,6 +93,20 @@ def test_release_command_ack_and_mass_drop_at_the_event(flight):
     assert all(m == pytest.approx(m_true) for t, m in truth if t <= t_cmd)
     assert all(m == pytest.approx(m_true - m_payload) for t, m in truth if t > t_cmd)
     assert result["payload_release"]["released"] and result["payload_release"]["result"] == "MAV_RESULT_ACCEPTED"
+
+
+def test_in_process_engine_releases_identically(flight):
+    # the release keeps lockstep deterministic: the in-process engine (same SITL and companion
+    # loops over an in-memory link) flies the same states and commands, step for step
+    _, res, sc = flight
+    other = fly_in_process(load_scenario(sc), mode="attitude")
+    assert other.to_json()["payload_release"] == res.to_json()["payload_release"]
+
+    def rows(r):
+        return np.array([np.concatenate([[s.state.t], s.state.p, s.state.v, s.state.q, s.state.omega])
+                         for s in r.samples])
+    a, b = rows(res), rows(other)
+    assert a.shape == b.shape and np.array_equal(a, b), "in-process and UDP lockstep runs differ"
 
 
 def test_second_release_is_acknowledged_without_dropping_again(tmp_path):
