@@ -41,7 +41,7 @@ def test_sent_once_at_the_event_and_ack_taken():
 def test_refused_or_unanswered_release_is_reported_not_raised():
     c, pr = _Client(), PayloadRelease(EVENTS)
     pr.step(c, 20.0, 20.5)
-    c.pc.result = mav.MAV_RESULT_FAILED                    # PX4 without a configured gripper
+    c.pc.result = mav.MAV_RESULT_FAILED                    # PX4 with PD_GRIPPER_TYPE −1 (no gripper)
     assert pr.step(c, 20.1, 20.6) == "payload_release_ack"
     assert pr.to_json()["released"] is False and pr.to_json()["result"] == "MAV_RESULT_FAILED"
     c, pr = _Client(), PayloadRelease(EVENTS)

@@ -4,6 +4,7 @@
   ``offboardCheck.cpp``): MAVSDK's own offboard example sets one setpoint and calls ``start()`` at
   once. The example's steps are run verbatim (MAVSDK-Python ``examples/offboard_attitude.py``),
   only with bounded waits and assertions added.
+- MAV_CMD_DO_GRIPPER as MAVSDK's Gripper plugin sends it (PX4 payload_deliverer semantics).
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ import pytest
 
 from mavlink_defs.mav import mav
 from mavlink_defs.px4_modes import AutoSubMode, MainMode
+from mavlink_defs.recording.reader import iter_json
 from tests.conftest import free_udp_port
 from tests.integration.helpers import SitlProcess, bounded, first_value, require_module
 from tests.integration.test_px4_clients import CALM
@@ -116,3 +118,39 @@ def test_one_setpoint_is_enough_for_offboard_until_com_of_loss_t():
         assert s.command(*offboard).result == mav.MAV_RESULT_TEMPORARILY_REJECTED
     finally:
         s.close()
+
+
+async def _mavsdk_gripper(port: int, sitl: SitlProcess) -> list[str]:
+    """MAVSDK's Gripper plugin: release twice, then grab; returns the outcomes in order."""
+    from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
+    from mavsdk.asyncio.plugins.gripper import GripperAsync, GripperError
+
+    cfg = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
+    out = []
+    async with Mavsdk(cfg) as msdk:
+        await bounded(msdk.add_any_connection(f"udpin://127.0.0.1:{port}"), 5.0, "add_any_connection")
+        system = await bounded(msdk.first_autopilot(timeout_s=10.0), 12.0, "autopilot discovery")
+        assert system is not None, f"MAVSDK found no autopilot; SITL stderr: {sitl.err()[-1000:]}"
+        gripper = GripperAsync(system)
+        for call in (gripper.release, gripper.release, gripper.grab):
+            try:
+                await bounded(call(1), 5.0, call.__name__)
+                out.append("ok")
+            except GripperError as e:
+                out.append(e.result.name)
+    return out
+
+
+def test_mavsdk_gripper_release_is_accepted_and_repeatable(tmp_path):
+    require_module("mavsdk.asyncio", "mavsdk>=4.1")
+    port = free_udp_port()
+    rec = tmp_path / "sitl.mcap"
+    sitl = SitlProcess("--link", f"udpout:127.0.0.1:{port}", "--record", str(rec), scenario=CALM)
+    try:
+        out = asyncio.run(asyncio.wait_for(_mavsdk_gripper(port, sitl), 40.0))
+    finally:
+        sitl.close()
+    print(f"MAVSDK gripper: {out}")
+    # release: dropped; release again: ACCEPTED (already satisfied, as PX4); grab: DENIED (payload gone)
+    assert out[:2] == ["ok", "ok"] and out[2] != "ok", out
+    assert [d["event"] for _, _, d in iter_json(rec, "/sitl/events")] == ["payload_release"]

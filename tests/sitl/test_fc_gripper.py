@@ -44,4 +44,4 @@ def test_vehicle_without_payload_has_no_gripper():
     assert veh.payload_mass == 0.0
     fc = FlightController(veh)
     r = _cmd(fc, RELEASE)
-    assert r.result == mav.MAV_RESULT_FAILED and not fc.gripper.take_drop()   # PX4: no gripper configured
+    assert r.result == mav.MAV_RESULT_FAILED and not fc.gripper.take_drop()   # PX4 with no gripper configured answers FAILED
