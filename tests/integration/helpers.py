@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import subprocess
 import sys
 import tempfile
@@ -111,3 +112,16 @@ async def first_value(gen, pred, timeout: float, what: str):
         return await bounded(scan(), timeout, what)
     finally:
         await gen.aclose()
+
+
+@contextlib.asynccontextmanager
+async def mavsdk_autopilot(port: int, sitl: SitlProcess):
+    """MAVSDK (native binding) as a ground station on ``udpin://127.0.0.1:port``; yields the autopilot."""
+    from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
+
+    cfg = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
+    async with Mavsdk(cfg) as msdk:
+        await bounded(msdk.add_any_connection(f"udpin://127.0.0.1:{port}"), 5.0, "add_any_connection")
+        system = await bounded(msdk.first_autopilot(timeout_s=10.0), 12.0, "autopilot discovery")
+        assert system is not None, f"MAVSDK found no autopilot; SITL stderr: {sitl.err()[-1000:]}"
+        yield system

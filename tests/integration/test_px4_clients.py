@@ -31,7 +31,8 @@ from mavlink_defs.px4_modes import AutoSubMode, MainMode, modes_from_custom
 from sitl.fc.params import load_param_defs
 from sitl.link.messages import CAPABILITY_SET_ACTUATOR_TARGET, HOME_LAT_DEG, HOME_LON_DEG
 from tests.conftest import free_udp_port
-from tests.integration.helpers import LinkWaits, SitlProcess, bounded, first_value, require_module
+from tests.integration.helpers import (LinkWaits, SitlProcess, bounded, first_value, mavsdk_autopilot,
+                                       require_module)
 
 pytestmark = pytest.mark.integration
 
@@ -237,18 +238,14 @@ def test_gcs_and_offboard_links_at_once_acks_go_to_their_sender(two_links):
 
 # ------------------------------------------------------------------------------------ MAVSDK
 async def _mavsdk_flight(port: int, sitl: SitlProcess) -> dict:
-    from mavsdk.asyncio import Autopilot, ComponentType, Configuration, Mavsdk
+    from mavsdk.asyncio import Autopilot
     from mavsdk.asyncio.plugins.action import ActionAsync
     from mavsdk.asyncio.plugins.offboard import ActuatorControl, ActuatorControlGroup, Attitude, OffboardAsync
     from mavsdk.asyncio.plugins.param import ParamAsync
     from mavsdk.asyncio.plugins.telemetry import FlightMode, LandedState, TelemetryAsync
 
     out: dict = {}
-    cfg = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
-    async with Mavsdk(cfg) as msdk:
-        await bounded(msdk.add_any_connection(f"udpin://127.0.0.1:{port}"), 5.0, "add_any_connection")
-        system = await bounded(msdk.first_autopilot(timeout_s=10.0), 12.0, "autopilot discovery")
-        assert system is not None, f"MAVSDK found no autopilot; SITL stderr: {sitl.err()[-1000:]}"
+    async with mavsdk_autopilot(port, sitl) as system:
         assert await system.autopilot_type() == Autopilot.PX4
         tel, act, off, par = TelemetryAsync(system), ActionAsync(system), OffboardAsync(system), ParamAsync(system)
 

@@ -20,7 +20,7 @@ from mavlink_defs.mav import mav
 from mavlink_defs.px4_modes import AutoSubMode, MainMode
 from mavlink_defs.recording.reader import iter_json
 from tests.conftest import free_udp_port
-from tests.integration.helpers import SitlProcess, bounded, first_value, require_module
+from tests.integration.helpers import SitlProcess, bounded, first_value, mavsdk_autopilot, require_module
 from tests.integration.test_px4_clients import CALM
 
 pytestmark = pytest.mark.integration
@@ -28,17 +28,12 @@ pytestmark = pytest.mark.integration
 
 async def _offboard_attitude_example(port: int, sitl: SitlProcess) -> dict:
     """MAVSDK-Python's ``offboard_attitude.py``: arm, one set_attitude, start() at once, fly, stop, land."""
-    from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
     from mavsdk.asyncio.plugins.action import ActionAsync
     from mavsdk.asyncio.plugins.offboard import Attitude, OffboardAsync, OffboardError
     from mavsdk.asyncio.plugins.telemetry import FlightMode, TelemetryAsync
 
     out: dict = {}
-    cfg = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
-    async with Mavsdk(cfg) as msdk:
-        await bounded(msdk.add_any_connection(f"udpin://127.0.0.1:{port}"), 5.0, "add_any_connection")
-        system = await bounded(msdk.first_autopilot(timeout_s=10.0), 12.0, "autopilot discovery")
-        assert system is not None, f"MAVSDK found no autopilot; SITL stderr: {sitl.err()[-1000:]}"
+    async with mavsdk_autopilot(port, sitl) as system:
         tel, act, off = TelemetryAsync(system), ActionAsync(system), OffboardAsync(system)
         await first_value(tel.subscribe_health(), lambda h: h.is_armable, 10.0, "health (armable)")
 
@@ -122,15 +117,10 @@ def test_one_setpoint_is_enough_for_offboard_until_com_of_loss_t():
 
 async def _mavsdk_gripper(port: int, sitl: SitlProcess) -> list[str]:
     """MAVSDK's Gripper plugin: release twice, then grab; returns the outcomes in order."""
-    from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
     from mavsdk.asyncio.plugins.gripper import GripperAsync, GripperError
 
-    cfg = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
     out = []
-    async with Mavsdk(cfg) as msdk:
-        await bounded(msdk.add_any_connection(f"udpin://127.0.0.1:{port}"), 5.0, "add_any_connection")
-        system = await bounded(msdk.first_autopilot(timeout_s=10.0), 12.0, "autopilot discovery")
-        assert system is not None, f"MAVSDK found no autopilot; SITL stderr: {sitl.err()[-1000:]}"
+    async with mavsdk_autopilot(port, sitl) as system:
         gripper = GripperAsync(system)
         for call in (gripper.release, gripper.release, gripper.grab):
             try:
