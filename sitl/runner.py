@@ -292,11 +292,11 @@ class Runner:
             elif self.mode is ClockMode.FREE and self.opts.lockstep and self._answered(self._last_state_us):
                 self.mode = ClockMode.ENGAGED     # a client answers again: back to lockstep
                 self._status("lockstep: re-engaged")
+            if fc.gripper.take_drop():
+                self._drop_payload()        # before this step: the command arrived before its answer
             if self.hold_until_offboard and fc.offboard_active:
                 self.hold_until_offboard = False
                 veh.hold(False)
-            if fc.gripper.take_drop():
-                self._drop_payload()        # before this step: the command arrived before its answer
             wrench = fc.update(self.t_us * 1e-6, dt, est)
             veh.step(wrench, fc.armed)
             self.t_us += dt_us

@@ -25,8 +25,8 @@ from mavlink_defs.vehicle import Vehicle
 
 from sitl.fc.attitude_control import AttitudeControl
 from sitl.fc.commander import Commander, CommandResult
-from sitl.fc.gripper import Gripper
 from sitl.fc.land_detector import LandDetector
+from sitl.fc.gripper import Gripper  # noqa: I001  (kept apart from the loops' imports, for merging)
 from sitl.fc.navigator import Navigator
 from sitl.fc.offboard import (ActuatorSetpoint, AttitudeSetpoint, OffboardWatchdog,
                               parse_actuator_setpoint, parse_attitude_setpoint)
