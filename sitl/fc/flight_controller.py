@@ -28,8 +28,8 @@ from sitl.fc.commander import Commander, CommandResult
 from sitl.fc.land_detector import LandDetector
 from sitl.fc.gripper import Gripper  # noqa: I001  (kept apart from the loops' imports, for merging)
 from sitl.fc.navigator import Navigator
-from sitl.fc.offboard import (ActuatorSetpoint, AttitudeSetpoint, OffboardWatchdog,
-                              parse_actuator_setpoint, parse_attitude_setpoint)
+from sitl.fc.offboard import (ActuatorSetpoint, AttitudeSetpoint, OffboardWatchdog, PositionSetpoint,
+                              parse_actuator_setpoint, parse_attitude_setpoint, parse_position_setpoint)
 from sitl.fc.params import ParamTable
 from sitl.fc.position_control import PositionControl
 from sitl.fc.rate_control import RateControl
@@ -95,7 +95,8 @@ class FlightController:
         self._pos = PositionControl()
         self._apply_params()
         self.params.on_change(lambda name, value: self._apply_params())
-        self._sp: ActuatorSetpoint | AttitudeSetpoint | None = None
+        self._sp: ActuatorSetpoint | AttitudeSetpoint | PositionSetpoint | None = None
+        self._yaw_hold = math.nan             # offboard position/velocity: heading held while yaw is NaN
         self._att_thrust = math.nan           # last offboard attitude-mode thrust (thrust may be ignored)
         self._q_sp = (1.0, 0.0, 0.0, 0.0)
         self._rate_sp = (0.0, 0.0, 0.0)
@@ -176,6 +177,16 @@ class FlightController:
         self._wd.on_setpoint(float(t))
         return True
 
+    def on_position_setpoint(self, t: float, frame: int, type_mask: int, pos: Sequence[float],
+                             vel: Sequence[float], acc: Sequence[float], yaw: float, yaw_rate: float) -> bool:
+        """SET_POSITION_TARGET_LOCAL_NED (PX4 type_mask rules, NED); False (no state change) when invalid."""
+        sp = parse_position_setpoint(t, frame, type_mask, pos, vel, acc, yaw, yaw_rate, self._cm.yaw)
+        if sp is None:
+            return False
+        self._sp = sp
+        self._wd.on_setpoint(float(t))
+        return True
+
     def set_battery(self, voltage_per_cell: float, remaining: float) -> None:
         """Battery report: voltage per cell [V], remaining charge [0, 1] (negative: unknown)."""
         self._cm.set_battery(voltage_per_cell, remaining)
@@ -251,6 +262,8 @@ class FlightController:
                 return (sp.torque[0], sp.torque[1], sp.torque[2], sp.thrust)
             if sp is None:
                 return self._idle(q)
+            if isinstance(sp, PositionSetpoint):
+                return self._offboard_position(sp, dt, p, v, q, w, landed)
             thrust = self._att_thrust if not math.isnan(self._att_thrust) else self.params["MPC_THR_HOVER"]
             if sp.q is not None:
                 self._att_acc += dt
@@ -275,14 +288,36 @@ class FlightController:
         nav = self._nav
         if landed and cm.sub != _TAKEOFF:
             return self._idle(q)        # on the ground in Hold / after touchdown: motors at idle
+        sp = nav.sp
+        return self._position_step(dt, p, v, q, w, landed, sp.pos, sp.vel, (math.nan,) * 3, sp.yaw,
+                                   sp.landing)
+
+    def _offboard_position(self, sp: PositionSetpoint, dt, p, v, q, w,
+                           landed) -> tuple[float, float, float, float]:
+        """OFFBOARD position/velocity/acceleration: the AUTO modes' loops on the client's setpoint.
+
+        A NaN yaw holds the heading at that moment, turned by a given yaw rate (PX4 trajectory_setpoint)."""
+        if math.isfinite(sp.yaw):
+            self._yaw_hold = math.nan
+            yaw_sp = sp.yaw
+        else:
+            if math.isnan(self._yaw_hold) or math.isinf(self._pos_acc):   # first step in this mode
+                self._yaw_hold = self._cm.yaw
+            if math.isfinite(sp.yaw_rate):
+                self._yaw_hold += sp.yaw_rate * dt
+            yaw_sp = self._yaw_hold
+        return self._position_step(dt, p, v, q, w, landed, sp.pos, sp.vel, sp.acc, yaw_sp, False)
+
+    def _position_step(self, dt, p, v, q, w, landed, pos_sp, vel_sp, acc_sp, yaw_sp: float,
+                       landing: bool) -> tuple[float, float, float, float]:
+        """Position loop (decimated) → attitude loop (decimated) → rate loop, NED setpoints (NaN: free)."""
         self._pos_acc += dt
         if self._pos_acc >= self._pos_period - 1e-9:
             pdt = self._pos_acc if math.isfinite(self._pos_acc) else self._pos_period
             self._pos_acc = 0.0
-            sp = nav.sp
-            o = self._pos.update(pdt, p, v, self._vdot, sp.pos, sp.vel, (math.nan,) * 3, sp.yaw)
+            o = self._pos.update(pdt, p, v, self._vdot, pos_sp, vel_sp, acc_sp, yaw_sp)
             thrust = o.thrust
-            if sp.landing and self._ld.ground_contact:
+            if landing and self._ld.ground_contact:
                 thrust = 0.0              # touched down: cut thrust so the detector can confirm (PX4)
                 self._pos.reset_integral()
             self._thrust_sp = thrust
@@ -410,6 +445,8 @@ class FlightController:
         if cm.armed:
             enabled |= _MOTORS
             if cm.main == _AUTO:
+                enabled |= _CONTROL
+            elif cm.main == _OFFBOARD and isinstance(self._sp, PositionSetpoint):
                 enabled |= _CONTROL
             elif cm.main == _OFFBOARD and isinstance(self._sp, AttitudeSetpoint):
                 enabled |= (mav.MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL

@@ -14,6 +14,13 @@ Setpoints (body FRD, world NED, quaternions (w, x, y, z) FRD→NED):
 - SET_ATTITUDE_TARGET: type_mask bits 0–2 ignore body roll/pitch/yaw rate, bit 6 ignore thrust,
   bit 7 ignore attitude. With attitude, given rates are feed-forward; without, they are the rate
   setpoint (ignored axes 0). Ignored fields are not validated (clients send NaN or zeros there).
+- SET_POSITION_TARGET_LOCAL_NED (PX4 ``handle_message_set_position_target_local_ned``, main
+  02e73e3b and v1.13): type_mask bits 0–2 ignore x/y/z, 3–5 vx/vy/vz, 6–8 ax/ay/az, 9 force
+  (refused), 10 yaw, 11 yaw rate. MAV_FRAME_LOCAL_NED as given; MAV_FRAME_BODY_NED takes a full
+  velocity (all three components), turns it by the current yaw (as PX4) and ignores the position.
+  At least one of position, velocity or acceleration must be given. Ignored components are NaN ("not controlled").
+  Deviation: acceleration in BODY_NED is refused (PX4 turns it by the full attitude, which the
+  parser does not see).
 """
 
 from __future__ import annotations
@@ -21,9 +28,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-__all__ = ["ActuatorSetpoint", "AttitudeSetpoint", "OffboardWatchdog", "parse_actuator_setpoint",
-           "parse_attitude_setpoint", "IGNORE_ROLL_RATE", "IGNORE_PITCH_RATE", "IGNORE_YAW_RATE",
-           "IGNORE_THRUST", "IGNORE_ATTITUDE"]
+__all__ = ["ActuatorSetpoint", "AttitudeSetpoint", "PositionSetpoint", "OffboardWatchdog",
+           "parse_actuator_setpoint", "parse_attitude_setpoint", "parse_position_setpoint", "IGNORE_ROLL_RATE",
+           "IGNORE_PITCH_RATE", "IGNORE_YAW_RATE", "IGNORE_THRUST", "IGNORE_ATTITUDE"]
 
 IGNORE_ROLL_RATE = 1 << 0     # ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE
 IGNORE_PITCH_RATE = 1 << 1
@@ -31,6 +38,9 @@ IGNORE_YAW_RATE = 1 << 2
 IGNORE_THRUST = 1 << 6
 IGNORE_ATTITUDE = 1 << 7
 
+POS_IGNORE, VEL_IGNORE, ACC_IGNORE = 0b111, 0b111 << 3, 0b111 << 6   # POSITION_TARGET_TYPEMASK_*_IGNORE
+FORCE_SET, YAW_IGNORE, YAW_RATE_IGNORE = 1 << 9, 1 << 10, 1 << 11
+FRAME_LOCAL_NED, FRAME_BODY_NED = 1, 8                               # MAV_FRAME_*
 _Q_NORM_TOL = 0.1  # | ‖q‖ − 1 | above this is rejected (not a quaternion someone meant)
 MAX_BODY_RATE = math.radians(1800.0)   # rad/s  |rate| above this is rejected (PX4's MC_*RATE_MAX upper bound)
 
@@ -51,6 +61,17 @@ class AttitudeSetpoint:
     rates: tuple[float, float, float]                    # rad/s FRD (0 where ignored)
     rates_given: tuple[bool, bool, bool]
     thrust: float | None                                 # 0..1
+
+
+@dataclass(frozen=True, slots=True)
+class PositionSetpoint:
+    """Decoded msg 84, world NED: NaN components are not controlled (PX4 trajectory_setpoint)."""
+    t: float
+    pos: tuple[float, float, float]       # m
+    vel: tuple[float, float, float]       # m/s
+    acc: tuple[float, float, float]       # m/s²
+    yaw: float                            # rad, NaN: hold the heading
+    yaw_rate: float                       # rad/s, NaN: none (used when yaw is NaN)
 
 
 def _finite(*xs: float) -> bool:
@@ -104,6 +125,50 @@ def parse_attitude_setpoint(t: float, type_mask: int, q, body_rates_frd, thrust:
     except (TypeError, ValueError, IndexError):
         return None
     return AttitudeSetpoint(float(t), qq, (r[0], r[1], r[2]), given, th)
+
+
+def _masked(mask: int, first_bit: int, values) -> tuple[float, float, float] | None:
+    """Three components, NaN where the mask ignores them; None when a used one is not finite."""
+    out = []
+    for i in range(3):
+        if mask & (1 << (first_bit + i)):
+            out.append(math.nan)
+            continue
+        x = float(values[i])
+        if not math.isfinite(x):
+            return None
+        out.append(x)
+    return out[0], out[1], out[2]
+
+
+def parse_position_setpoint(t: float, frame: int, type_mask: int, pos, vel, acc, yaw: float, yaw_rate: float,
+                            current_yaw: float = 0.0) -> PositionSetpoint | None:
+    """Validated msg-84 setpoint in world NED per PX4's rules (module docstring), or None.
+
+    ``current_yaw`` [rad] turns BODY_NED velocities into NED, as PX4 does with the vehicle's yaw.
+    """
+    m = int(type_mask)
+    try:
+        p, v, a = _masked(m, 0, pos), _masked(m, 3, vel), _masked(m, 6, acc)
+        y = math.nan if m & YAW_IGNORE else float(yaw)
+        yr = math.nan if m & YAW_RATE_IGNORE else float(yaw_rate)
+    except (TypeError, ValueError, IndexError):
+        return None
+    if p is None or v is None or a is None or not (math.isnan(y) or math.isfinite(y)) or math.isinf(yr):
+        return None
+    given = [not all(math.isnan(c) for c in x) for x in (p, v, a)]
+    if not any(given) or (given[2] and m & FORCE_SET):
+        return None
+    if int(frame) == FRAME_BODY_NED:
+        # PX4: all three velocity components or none; the position has no meaning here
+        if given[2] or any(math.isnan(c) for c in v):
+            return None
+        c, s_ = math.cos(current_yaw), math.sin(current_yaw)
+        v = (c * v[0] - s_ * v[1], s_ * v[0] + c * v[1], v[2])
+        p = (math.nan, math.nan, math.nan)
+    elif int(frame) != FRAME_LOCAL_NED:
+        return None
+    return PositionSetpoint(float(t), p, v, a, y, yr)
 
 
 class OffboardWatchdog:

@@ -21,7 +21,8 @@ from mavlink_defs.mav import mav
 
 __all__ = ["Handler", "SETPOINT_IDS"]
 
-SETPOINT_IDS = (mav.MAVLINK_MSG_ID_SET_ACTUATOR_CONTROL_TARGET, mav.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET)
+SETPOINT_IDS = (mav.MAVLINK_MSG_ID_SET_ACTUATOR_CONTROL_TARGET, mav.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET,
+                mav.MAVLINK_MSG_ID_SET_POSITION_TARGET_LOCAL_NED)
 
 _STATUSTEXT_LEN = 50
 
@@ -182,6 +183,18 @@ class Handler:
         else:
             self.rejected["invalid_setpoint"] += 1
 
+    def _position_setpoint(self, ep, msg, t_us):
+        if not self._for_us(msg) or not self._from_owner(msg):
+            return
+        ok = self.fc.on_position_setpoint(t_us * 1e-6, msg.coordinate_frame, msg.type_mask, (msg.x, msg.y, msg.z),
+                                          (msg.vx, msg.vy, msg.vz), (msg.afx, msg.afy, msg.afz), msg.yaw,
+                                          msg.yaw_rate)
+        if ok:
+            self.setpoints_accepted += 1
+            self.last_setpoint_time_us = int(msg.time_boot_ms) * 1000
+        else:
+            self.rejected["invalid_setpoint"] += 1
+
     # -- parameters ------------------------------------------------------------------------
     def _param_value(self, name: str):
         pt = self.fc.params
@@ -293,6 +306,7 @@ class Handler:
         mav.MAVLINK_MSG_ID_COMMAND_INT: _command,
         mav.MAVLINK_MSG_ID_SET_ACTUATOR_CONTROL_TARGET: _actuator_setpoint,
         mav.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET: _attitude_setpoint,
+        mav.MAVLINK_MSG_ID_SET_POSITION_TARGET_LOCAL_NED: _position_setpoint,
         mav.MAVLINK_MSG_ID_PARAM_REQUEST_LIST: _param_request_list,
         mav.MAVLINK_MSG_ID_PARAM_REQUEST_READ: _param_request_read,
         mav.MAVLINK_MSG_ID_PARAM_SET: _param_set,

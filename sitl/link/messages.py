@@ -210,11 +210,12 @@ class Builder:
 
     def autopilot_version(self):
         # PX4's Mavlink::send_autopilot_capabilities() minus what this FC does not implement
-        # (FTP, SET_POSITION_TARGET_*, flight termination): clients must not be told to use them.
+        # (FTP, SET_POSITION_TARGET_GLOBAL_INT, flight termination): clients must not be told to use them.
         caps = (mav.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT | mav.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
                 | mav.MAV_PROTOCOL_CAPABILITY_MISSION_INT | mav.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
                 | mav.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
                 | mav.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
+                | mav.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
                 | CAPABILITY_SET_ACTUATOR_TARGET
                 | mav.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | mav.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE
                 | mav.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY)

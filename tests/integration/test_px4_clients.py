@@ -128,11 +128,12 @@ def test_qgc_style_startup_on_gcs_link(two_links):
         av = gcs.wait_type("AUTOPILOT_VERSION")
         for cap in (mav.MAV_PROTOCOL_CAPABILITY_MAVLINK2, mav.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE,
                     mav.MAV_PROTOCOL_CAPABILITY_COMMAND_INT, mav.MAV_PROTOCOL_CAPABILITY_MISSION_INT,
-                    mav.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET, CAPABILITY_SET_ACTUATOR_TARGET):
+                    mav.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET, CAPABILITY_SET_ACTUATOR_TARGET,
+                    mav.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED):
             assert av.capabilities & cap, f"capability bit {cap:#x} missing"
         # not implemented, so not advertised (a client would otherwise use them)
         assert not av.capabilities & mav.MAV_PROTOCOL_CAPABILITY_FTP
-        assert not av.capabilities & mav.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
+        assert not av.capabilities & mav.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT
         assert (av.flight_sw_version >> 24, (av.flight_sw_version >> 16) & 0xFF) == (1, 13)
 
     # full parameter list: count and every index exactly once

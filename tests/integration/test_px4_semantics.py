@@ -92,6 +92,59 @@ def test_mavsdk_offboard_attitude_example_verbatim_is_accepted(tmp_path):
     assert out["roll_-30_deg"] == pytest.approx(-30.0, abs=5.0), out
 
 
+async def _offboard_ned_example(port: int, sitl: SitlProcess, kind: str) -> dict:
+    """The first steps of MAVSDK-Python's ``offboard_position_ned.py`` / ``offboard_velocity_ned.py``."""
+    from mavsdk.asyncio.plugins.action import ActionAsync
+    from mavsdk.asyncio.plugins.offboard import OffboardAsync, PositionNedYaw, VelocityNedYaw
+    from mavsdk.asyncio.plugins.telemetry import FlightMode, TelemetryAsync
+
+    out: dict = {}
+    async with mavsdk_autopilot(port, sitl) as system:
+        tel, act, off = TelemetryAsync(system), ActionAsync(system), OffboardAsync(system)
+        await first_value(tel.subscribe_health(), lambda h: h.is_armable, 10.0, "health (armable)")
+        send = off.set_position_ned if kind == "position" else off.set_velocity_ned
+        sp = PositionNedYaw if kind == "position" else VelocityNedYaw
+        await bounded(act.arm(), 5.0, "action.arm")
+        await bounded(send(sp(0.0, 0.0, 0.0, 0.0)), 2.0, "initial setpoint")        # "-- Setting initial setpoint"
+        await bounded(off.start(), 5.0, "offboard.start")                             # "-- Starting offboard"
+        await first_value(tel.subscribe_flight_mode(), lambda m: m == FlightMode.OFFBOARD, 3.0, "OFFBOARD")
+        # position: up 5 m, then 5 m north facing east; velocity: up at 2 m/s, then north at 2 m/s facing east
+        steps = ([(0.0, 0.0, -5.0, 0.0), (5.0, 0.0, -5.0, 90.0)] if kind == "position"
+                 else [(0.0, 0.0, -2.0, 0.0), (2.0, 0.0, 0.0, 90.0)])
+        for i, step in enumerate(steps):
+            await bounded(send(sp(*step)), 2.0, f"setpoint {step}")
+            await asyncio.sleep(8.0 if kind == "position" else 4.0)   # the examples wait 10 s / 4 s
+            pv = await tel.position_velocity_ned()
+            out[i] = {"p": (pv.position.north_m, pv.position.east_m, pv.position.down_m),
+                      "v": (pv.velocity.north_m_s, pv.velocity.east_m_s, pv.velocity.down_m_s),
+                      "yaw_deg": (await tel.attitude_euler()).yaw_deg}
+        await bounded(off.stop(), 5.0, "offboard.stop")
+        await first_value(tel.subscribe_flight_mode(), lambda m: m == FlightMode.HOLD, 3.0, "HOLD after stop")
+    return out
+
+
+@pytest.mark.parametrize("kind", ["position", "velocity"])
+def test_mavsdk_offboard_ned_examples_fly(kind, tmp_path):
+    require_module("mavsdk.asyncio", "mavsdk>=4.1")
+    port = free_udp_port()
+    sitl = SitlProcess("--link", f"udpout:127.0.0.1:{port}", scenario=_calm_facing_north(tmp_path))
+    try:
+        out = asyncio.run(asyncio.wait_for(_offboard_ned_example(port, sitl, kind), 60.0))
+        assert sitl.proc.poll() is None, sitl.err()[-1500:]
+    finally:
+        sitl.close()
+    print(f"MAVSDK offboard {kind} example: {out}")
+    if kind == "position":
+        # 8 s per step (the example waits 10): within 0.3 m of each target (position loop settling)
+        assert out[0]["p"] == pytest.approx((0.0, 0.0, -5.0), abs=0.3), out
+        assert out[1]["p"] == pytest.approx((5.0, 0.0, -5.0), abs=0.3), out
+    else:
+        # 4 s per step: the velocity loop has settled within 0.2 m/s
+        assert out[0]["v"] == pytest.approx((0.0, 0.0, -2.0), abs=0.2), out
+        assert out[1]["v"] == pytest.approx((2.0, 0.0, 0.0), abs=0.2), out
+    assert out[1]["yaw_deg"] == pytest.approx(90.0, abs=3.0), out      # "turn to face East"
+
+
 def test_one_setpoint_is_enough_for_offboard_until_com_of_loss_t():
     # GIVEN a SITL on the pad, no setpoint yet
     s = SitlProcess(scenario=CALM)

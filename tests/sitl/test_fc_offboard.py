@@ -118,3 +118,61 @@ def test_thrust_ignored_keeps_previous_thrust():
     fc.on_attitude_setpoint(0.0, 0b111, (1, 0, 0, 0), (0, 0, 0), 0.6)
     fc.on_attitude_setpoint(0.1, 0b01000111, (1, 0, 0, 0), (0, 0, 0), NAN)
     assert fc._att_thrust == 0.6
+
+
+# ------------------------------------------------------------------ SET_POSITION_TARGET_LOCAL_NED
+POS_ONLY = 0b100111111000       # PX4/MAVSDK set_position_ned: x, y, z and yaw used
+VEL_ONLY = 0b100111000111       # set_velocity_ned: vx, vy, vz and yaw used
+BODY_VEL = 0b010111000111       # set_velocity_body: vx, vy, vz and yaw rate used
+
+
+def test_position_setpoint_masks_and_frames():
+    from sitl.fc.offboard import parse_position_setpoint as pp
+    sp = pp(0.0, 1, POS_ONLY, (1, 2, -3), (NAN,) * 3, (NAN,) * 3, 0.5, NAN)
+    assert sp.pos == (1, 2, -3) and all(math.isnan(c) for c in sp.vel + sp.acc) and sp.yaw == 0.5
+    assert math.isnan(sp.yaw_rate)
+    sp = pp(0.0, 1, VEL_ONLY, (NAN,) * 3, (0.5, 0, -1), (NAN,) * 3, 0.0, NAN)
+    assert all(math.isnan(c) for c in sp.pos) and sp.vel == (0.5, 0, -1)
+    # BODY_NED: velocity turned by the current yaw (90°: body x → east), position meaningless
+    sp = pp(0.0, 8, BODY_VEL, (NAN,) * 3, (1.0, 0.0, 0.0), (NAN,) * 3, NAN, 0.3, current_yaw=math.pi / 2)
+    assert sp.vel == pytest.approx((0.0, 1.0, 0.0)) and sp.yaw_rate == 0.3 and math.isnan(sp.yaw)
+
+
+@pytest.mark.parametrize("frame,mask,pos,vel,acc", [
+    (1, 0b100111111111, (0, 0, 0), (0, 0, 0), (0, 0, 0)),        # nothing but yaw: PX4 "invalid"
+    (1, POS_ONLY, (NAN, 0, 0), (0, 0, 0), (0, 0, 0)),            # a used component not finite
+    (1, POS_ONLY, (INF, 0, 0), (0, 0, 0), (0, 0, 0)),
+    (1, 0b111000111111 | 1 << 9, (0, 0, 0), (0, 0, 0), (0, 0, 1)),   # force set: PX4 refuses
+    (8, BODY_VEL | 1 << 3, (0, 0, 0), (0, 0, 0), (0, 0, 0)),      # BODY_NED without a full velocity
+    (6, POS_ONLY, (0, 0, 0), (0, 0, 0), (0, 0, 0)),               # MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
+])
+def test_invalid_position_setpoints_rejected_without_state_change(frame, mask, pos, vel, acc):
+    fc = FlightController(VEH)
+    assert fc.on_position_setpoint(1.0, 1, POS_ONLY, (0, 0, -1), (0, 0, 0), (0, 0, 0), 0.0, 0.0)
+    before = _state(fc)
+    assert fc.on_position_setpoint(1.1, frame, mask, pos, vel, acc, 0.0, 0.0) is False
+    assert _state(fc) == before
+
+
+def _position_flight(mask, pos, vel, yaw, T, frame=1, yaw_rate=NAN):
+    fc = FlightController(VEH, initially_armed=True)
+    h = Harness(fc, RigidBodyDouble(VEH, tau=0.03, p=(0, 0, -10), ground=False))
+    h.stream = lambda t: fc.on_position_setpoint(t, frame, mask, pos, vel, (NAN,) * 3, yaw, yaw_rate)
+    h.run(0.05)
+    assert h.command(176, 1, MainMode.OFFBOARD, 0).result == 0
+    h.run(T)
+    return h
+
+
+def test_offboard_position_setpoint_reached_with_heading():
+    h = _position_flight(POS_ONLY, (2.0, -1.0, -12.0), (NAN,) * 3, math.radians(90), T=10.0)
+    # 5 cm: the P-PID position loop on a rigid-body double settles well inside that in 10 s
+    np.testing.assert_allclose(h.body.p, (2.0, -1.0, -12.0), atol=0.05)
+    from mavlink_defs.frames import quat_equal, quat_from_euler
+    assert quat_equal(h.body.q, quat_from_euler([0, 0, math.radians(90)]), atol=0.02)
+
+
+def test_offboard_velocity_setpoint_tracked():
+    h = _position_flight(VEL_ONLY, (NAN,) * 3, (1.0, 0.0, -0.5), 0.0, T=6.0)
+    # 5 cm/s: the velocity PID has settled after 6 s (integrator tail)
+    np.testing.assert_allclose(h.body.v, (1.0, 0.0, -0.5), atol=0.05)
