@@ -3,9 +3,10 @@
 PX4 semantics (main 02e73e3b, ``src/modules/payload_deliverer``, since v1.14): param1 the
 gripper instance, param2 GRIPPER_ACTION_RELEASE (0). PX4 answers IN_PROGRESS and then ACCEPTED
 once its gripper has opened (after ``PD_GRIPPER_TO``, 1 s by default), FAILED when no gripper is
-configured (``PD_GRIPPER_TYPE`` −1), and ACCEPTED again for a release already done. The bundled SITL answers ACCEPTED at once and drops the
-payload mass at that instant. A refused or unanswered release does not end the flight: the
-delivery failed, the flight did not; the outcome is recorded as events and in the result.
+configured (``PD_GRIPPER_TYPE`` −1), and ACCEPTED again for a release already done. The bundled
+SITL answers ACCEPTED at once and drops the payload mass at that instant. A refused or unanswered
+release does not end the flight (the delivery failed, the flight did not): the outcome is recorded
+as events and in the result.
 """
 
 from __future__ import annotations

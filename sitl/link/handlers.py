@@ -165,9 +165,13 @@ class Handler:
         if msg.group_mlx != 0:
             self.rejected["actuator_group"] += 1
             return
-        if self.fc.on_actuator_setpoint(t_us * 1e-6, msg.controls):
+        self._count_setpoint(self.fc.on_actuator_setpoint(t_us * 1e-6, msg.controls), int(msg.time_usec))
+
+    def _count_setpoint(self, ok: bool, time_us: int) -> None:
+        """Book-keep one setpoint: accepted (its timestamp [µs] answers a lockstep state) or invalid."""
+        if ok:
             self.setpoints_accepted += 1
-            self.last_setpoint_time_us = int(msg.time_usec)
+            self.last_setpoint_time_us = time_us
         else:
             self.rejected["invalid_setpoint"] += 1
 
@@ -177,11 +181,7 @@ class Handler:
         ok = self.fc.on_attitude_setpoint(t_us * 1e-6, msg.type_mask, msg.q,
                                           (msg.body_roll_rate, msg.body_pitch_rate, msg.body_yaw_rate),
                                           msg.thrust)
-        if ok:
-            self.setpoints_accepted += 1
-            self.last_setpoint_time_us = int(msg.time_boot_ms) * 1000
-        else:
-            self.rejected["invalid_setpoint"] += 1
+        self._count_setpoint(ok, int(msg.time_boot_ms) * 1000)
 
     def _position_setpoint(self, ep, msg, t_us):
         if not self._for_us(msg) or not self._from_owner(msg):
@@ -189,11 +189,7 @@ class Handler:
         ok = self.fc.on_position_setpoint(t_us * 1e-6, msg.coordinate_frame, msg.type_mask, (msg.x, msg.y, msg.z),
                                           (msg.vx, msg.vy, msg.vz), (msg.afx, msg.afy, msg.afz), msg.yaw,
                                           msg.yaw_rate)
-        if ok:
-            self.setpoints_accepted += 1
-            self.last_setpoint_time_us = int(msg.time_boot_ms) * 1000
-        else:
-            self.rejected["invalid_setpoint"] += 1
+        self._count_setpoint(ok, int(msg.time_boot_ms) * 1000)
 
     # -- parameters ------------------------------------------------------------------------
     def _param_value(self, name: str):

@@ -44,4 +44,5 @@ def test_vehicle_without_payload_has_no_gripper():
     assert veh.payload_mass == 0.0
     fc = FlightController(veh)
     r = _cmd(fc, RELEASE)
-    assert r.result == mav.MAV_RESULT_FAILED and not fc.gripper.take_drop()   # PX4 with no gripper configured answers FAILED
+    # PX4 with no gripper configured answers FAILED
+    assert r.result == mav.MAV_RESULT_FAILED and not fc.gripper.take_drop()
