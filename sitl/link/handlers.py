@@ -21,7 +21,8 @@ from mavlink_defs.mav import mav
 
 __all__ = ["Handler", "SETPOINT_IDS"]
 
-SETPOINT_IDS = (mav.MAVLINK_MSG_ID_SET_ACTUATOR_CONTROL_TARGET, mav.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET)
+SETPOINT_IDS = (mav.MAVLINK_MSG_ID_SET_ACTUATOR_CONTROL_TARGET, mav.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET,
+                mav.MAVLINK_MSG_ID_SET_POSITION_TARGET_LOCAL_NED)
 
 _STATUSTEXT_LEN = 50
 
@@ -164,9 +165,13 @@ class Handler:
         if msg.group_mlx != 0:
             self.rejected["actuator_group"] += 1
             return
-        if self.fc.on_actuator_setpoint(t_us * 1e-6, msg.controls):
+        self._count_setpoint(self.fc.on_actuator_setpoint(t_us * 1e-6, msg.controls), int(msg.time_usec))
+
+    def _count_setpoint(self, ok: bool, time_us: int) -> None:
+        """Book-keep one setpoint: accepted (its timestamp [µs] answers a lockstep state) or invalid."""
+        if ok:
             self.setpoints_accepted += 1
-            self.last_setpoint_time_us = int(msg.time_usec)
+            self.last_setpoint_time_us = time_us
         else:
             self.rejected["invalid_setpoint"] += 1
 
@@ -176,11 +181,15 @@ class Handler:
         ok = self.fc.on_attitude_setpoint(t_us * 1e-6, msg.type_mask, msg.q,
                                           (msg.body_roll_rate, msg.body_pitch_rate, msg.body_yaw_rate),
                                           msg.thrust)
-        if ok:
-            self.setpoints_accepted += 1
-            self.last_setpoint_time_us = int(msg.time_boot_ms) * 1000
-        else:
-            self.rejected["invalid_setpoint"] += 1
+        self._count_setpoint(ok, int(msg.time_boot_ms) * 1000)
+
+    def _position_setpoint(self, ep, msg, t_us):
+        if not self._for_us(msg) or not self._from_owner(msg):
+            return
+        ok = self.fc.on_position_setpoint(t_us * 1e-6, msg.coordinate_frame, msg.type_mask, (msg.x, msg.y, msg.z),
+                                          (msg.vx, msg.vy, msg.vz), (msg.afx, msg.afy, msg.afz), msg.yaw,
+                                          msg.yaw_rate)
+        self._count_setpoint(ok, int(msg.time_boot_ms) * 1000)
 
     # -- parameters ------------------------------------------------------------------------
     def _param_value(self, name: str):
@@ -253,8 +262,9 @@ class Handler:
                                                 getattr(msg, "mission_type", 0)))
 
     def _timesync(self, ep, msg, t_us):
+        # the reply is addressed to the requester (TIMESYNC's target fields, as PX4's Timesync.cpp does)
         if msg.tc1 == 0:
-            ep.send(mav.MAVLink_timesync_message(t_us * 1000, msg.ts1))
+            ep.send(mav.MAVLink_timesync_message(t_us * 1000, msg.ts1, msg.get_srcSystem(), msg.get_srcComponent()))
 
     def _ftp(self, ep, msg, t_us):
         """MAVLink FTP with no file system: sessions ACK, every path NAKs FileNotFound.
@@ -292,6 +302,7 @@ class Handler:
         mav.MAVLINK_MSG_ID_COMMAND_INT: _command,
         mav.MAVLINK_MSG_ID_SET_ACTUATOR_CONTROL_TARGET: _actuator_setpoint,
         mav.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET: _attitude_setpoint,
+        mav.MAVLINK_MSG_ID_SET_POSITION_TARGET_LOCAL_NED: _position_setpoint,
         mav.MAVLINK_MSG_ID_PARAM_REQUEST_LIST: _param_request_list,
         mav.MAVLINK_MSG_ID_PARAM_REQUEST_READ: _param_request_read,
         mav.MAVLINK_MSG_ID_PARAM_SET: _param_set,
