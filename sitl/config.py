@@ -73,6 +73,19 @@ class Sensors:
     attitude_std_deg: float = field(0.2, range=(0.0, 20.0))    # deg, per axis (small rotation)
     gyro_std: float = field(0.003, range=(0.0, 1.0))           # rad/s
     accel_std: float = field(0.05, range=(0.0, 10.0))          # m/s², specific force
+    # model = "ekf2_sih": SIH's IMU/GNSS noise and an EKF2-like filter (sitl/ekf_output.py); the
+    # white-noise keys above then give only the attitude noise (attitude_std_deg)
+    model: str = field("white", choices=("white", "ekf2_sih"))
+    imu_rate_hz: float = field(250.0, range=(50.0, 2000.0))    # Hz, IMU sampling / estimate update
+    imu_gyro_std_frd: tuple[float, float, float] = field((0.14, 0.07, 0.03), range=(0.0, 10.0))    # rad/s
+    imu_accel_std_frd: tuple[float, float, float] = field((0.5, 1.7, 1.4), range=(0.0, 50.0))     # m/s²
+    gps_rate_hz: float = field(8.0, range=(0.1, 100.0))        # Hz
+    gps_position_std_ned: tuple[float, float, float] = field((0.2, 0.2, 0.5), range=(0.0, 100.0))   # m
+    gps_velocity_std_ned: tuple[float, float, float] = field((0.06, 0.077, 0.158), range=(0.0, 10.0))  # m/s
+    gps_accuracy: tuple[float, float, float] = field((0.9, 1.78, 0.4), range=(0.0, 100.0))  # h_acc m, v_acc m, s_acc m/s
+    ekf_acc_noise: float = field(0.35, range=(0.01, 10.0))     # m/s², EKF2_ACC_NOISE
+    ekf_gps_p_noise: float = field(0.5, range=(0.01, 10.0))    # m, EKF2_GPS_P_NOISE
+    ekf_gps_v_noise: float = field(0.3, range=(0.01, 5.0))     # m/s, EKF2_GPS_V_NOISE
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)

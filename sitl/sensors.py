@@ -1,8 +1,10 @@
 """Truth + seeded noise → what a PX4 EKF reports (position, velocity, attitude, rates, specific force).
 
-White Gaussian noise with the scenario's declared standard deviations (``[sitl.sensors]``);
-attitude noise is a small rotation δθ ~ N(0, σ²I) applied in the body frame, q ⊗ exp(δθ/2).
-``noiseless = true`` returns the truth unchanged (and draws nothing).
+``model = "white"``: white Gaussian noise with the scenario's declared standard deviations
+(``[sitl.sensors]``) on every step. ``model = "ekf2_sih"``: SIH's IMU and GNSS noise and an
+EKF2-like position/velocity filter (``sitl.ekf_output``), updated at the IMU rate and held between.
+Attitude noise (both models) is a small rotation δθ ~ N(0, σ²I) applied in the body frame,
+q ⊗ exp(δθ/2). ``noiseless = true`` returns the truth unchanged (and draws nothing).
 """
 
 from __future__ import annotations
@@ -12,6 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
+
+from sitl.ekf_output import AxisKalman, gnss_observation_std, is_due, rotate_frd_to_ned
 
 __all__ = ["Estimate", "SensorModel"]
 
@@ -49,14 +53,15 @@ class SensorModel:
         self._rng = rng
         self._noise: list = []
         self._k = 0
+        self._ekf = _Ekf2Sih(cfg) if cfg.model == "ekf2_sih" and not self.noiseless else None
 
-    def _draw(self) -> list:
+    def _draw(self, n: int = 15) -> list:
         k = self._k
-        if k + 15 > len(self._noise):
+        if k + n > len(self._noise):
             self._noise = self._rng.standard_normal(15 * self._BLOCK).tolist()
             k = 0
-        self._k = k + 15
-        return self._noise[k:k + 15]
+        self._k = k + n
+        return self._noise[k:k + n]
 
     def measure(self, t: float, p, v, q, w, a, on_ground: bool) -> Estimate:
         """Truth tuples (p NED, v NED, q FRD→NED, ω FRD, specific force FRD) → ``Estimate``.
@@ -65,22 +70,73 @@ class SensorModel:
         """
         if self.noiseless:
             buf = np.array((*p, *v, *q, *w, *a), dtype=float)
+        elif self._ekf is not None:
+            buf = self._ekf.measure(t, p, v, q, w, a, self._draw)
         else:
             n = self._draw()
-            sp, sv, sa, sg, sf = self._sp, self._sv, self._sa, self._sg, self._sf
-            qw, qx, qy, qz = q
-            ex, ey, ez = 0.5 * sa * n[6], 0.5 * sa * n[7], 0.5 * sa * n[8]
-            # q ⊗ (1, δθ/2), then normalise (δθ ≪ 1)
-            rw = qw - qx * ex - qy * ey - qz * ez
-            rx = qw * ex + qx + qy * ez - qz * ey
-            ry = qw * ey - qx * ez + qy + qz * ex
-            rz = qw * ez + qx * ey - qy * ex + qz
-            s = 1.0 / math.sqrt(rw * rw + rx * rx + ry * ry + rz * rz)
-            if rw < 0.0:
-                s = -s
+            sp, sv, sg, sf = self._sp, self._sv, self._sg, self._sf
+            rw, rx, ry, rz = _perturb(q, self._sa, n[6], n[7], n[8])
             buf = np.array((p[0] + sp * n[0], p[1] + sp * n[1], p[2] + sp * n[2],
                             v[0] + sv * n[3], v[1] + sv * n[4], v[2] + sv * n[5],
-                            rw * s, rx * s, ry * s, rz * s,
+                            rw, rx, ry, rz,
                             w[0] + sg * n[9], w[1] + sg * n[10], w[2] + sg * n[11],
                             a[0] + sf * n[12], a[1] + sf * n[13], a[2] + sf * n[14]))
         return Estimate(t, buf[0:3], buf[3:6], buf[6:10], buf[10:13], buf[13:16], bool(on_ground))
+
+
+class _Ekf2Sih:
+    """SIH IMU + GNSS noise through an EKF2-like filter (``sitl.ekf_output``); output held between IMU samples."""
+
+    def __init__(self, cfg) -> None:
+        self._imu_dt = 1.0 / cfg.imu_rate_hz
+        self._gps_dt = 1.0 / cfg.gps_rate_hz
+        self._sg, self._sa = cfg.imu_gyro_std_frd, cfg.imu_accel_std_frd
+        self._sgp, self._sgv = cfg.gps_position_std_ned, cfg.gps_velocity_std_ned
+        self._rp, self._rv = gnss_observation_std(*cfg.gps_accuracy, cfg.ekf_gps_p_noise, cfg.ekf_gps_v_noise)
+        self._qa = cfg.ekf_acc_noise
+        self._satt = math.radians(cfg.attitude_std_deg)
+        self._kf: list[AxisKalman] = []
+        self._t_imu = self._t_gps = -math.inf
+        self._out: np.ndarray | None = None
+
+    def measure(self, t, p, v, q, w, a, draw) -> np.ndarray:
+        """The (16,) estimate buffer (p, v, q, ω, f) at ``t`` [s]; ``draw(n)`` gives n N(0, 1) samples."""
+        if self._out is not None and not is_due(t, self._t_imu, self._imu_dt):
+            return self._out.copy()
+        dt = self._imu_dt if not math.isfinite(self._t_imu) else t - self._t_imu
+        self._t_imu = t
+        n = draw(9)
+        sg, sa = self._sg, self._sa
+        gyro = (w[0] + sg[0] * n[0], w[1] + sg[1] * n[1], w[2] + sg[2] * n[2])
+        acc = (a[0] + sa[0] * n[3], a[1] + sa[1] * n[4], a[2] + sa[2] * n[5])
+        if not self._kf:
+            self._kf = [AxisKalman(self._qa, self._rp[i], self._rv[i], p[i], v[i]) for i in range(3)]
+        else:
+            an = rotate_frd_to_ned(q, *acc)
+            g = (0.0, 0.0, 9.80665)
+            for i in range(3):
+                self._kf[i].predict(an[i] + g[i], dt)
+        if is_due(t, self._t_gps, self._gps_dt):
+            self._t_gps = t
+            m = draw(6)
+            for i, kf in enumerate(self._kf):
+                kf.fuse_position(p[i] + self._sgp[i] * m[i])
+                kf.fuse_velocity(v[i] + self._sgv[i] * m[3 + i])
+        qn = _perturb(q, self._satt, n[6], n[7], n[8])
+        kf = self._kf
+        self._out = np.array((kf[0].p, kf[1].p, kf[2].p, kf[0].v, kf[1].v, kf[2].v, *qn, *gyro, *acc))
+        return self._out.copy()
+
+
+def _perturb(q, sa: float, n0: float, n1: float, n2: float) -> tuple[float, float, float, float]:
+    """q ⊗ (1, δθ/2) normalised, δθ = sa·n [rad], w ≥ 0."""
+    qw, qx, qy, qz = q
+    ex, ey, ez = 0.5 * sa * n0, 0.5 * sa * n1, 0.5 * sa * n2
+    rw = qw - qx * ex - qy * ey - qz * ez
+    rx = qw * ex + qx + qy * ez - qz * ey
+    ry = qw * ey - qx * ez + qy + qz * ex
+    rz = qw * ez + qx * ey - qy * ex + qz
+    s = 1.0 / math.sqrt(rw * rw + rx * rx + ry * ry + rz * rz)
+    if rw < 0.0:
+        s = -s
+    return rw * s, rx * s, ry * s, rz * s

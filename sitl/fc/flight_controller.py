@@ -4,9 +4,13 @@ Frames: world NED, body FRD, quaternions (w, x, y, z) FRD→NED; SI inside. Outp
 wrench ``[roll, pitch, yaw torque FRD −1..1, thrust 0..1]`` (``mavlink_defs.actuator_norm``
 semantics) for the plant's mixer.
 
-Loop rates (sim time): the rate loop and all checks run on every ``update`` call (the runner calls
-it every physics step, 1 kHz); the attitude loop is decimated to ``ATTITUDE_LOOP_HZ`` and the
-position loop to ``POSITION_LOOP_HZ`` (PX4 runs them at IMU and EKF rates).
+Loop rates (sim time): checks run on every ``update`` call (the runner calls it every physics
+step, 1 kHz); the loops run when the estimate carries a new gyro sample (``est.t`` changed: PX4's
+mc_rate_control runs on each vehicle_angular_velocity update) and hold their output in between;
+the attitude loop is decimated to ``ATTITUDE_LOOP_HZ`` and the position loop to
+``POSITION_LOOP_HZ`` (PX4 runs them at IMU and EKF rates). The rate loop sees the gyro through
+PX4's VehicleAngularVelocity filters (``sitl.fc.filters``) and its yaw torque is low-passed at
+MC_YAW_TQ_CUTOFF (MulticopterRateControl).
 
 Pipeline (PX4 uORB topics as plain values): navigator / offboard setpoint → PositionControl
 (auto modes) → AttitudeControl → RateControl → wrench.
@@ -25,6 +29,7 @@ from mavlink_defs.vehicle import Vehicle
 
 from sitl.fc.attitude_control import AttitudeControl
 from sitl.fc.commander import Commander, CommandResult
+from sitl.fc.filters import AlphaFilter, AngularVelocityFilter
 from sitl.fc.land_detector import LandDetector
 from sitl.fc.navigator import Navigator
 from sitl.fc.offboard import (ActuatorSetpoint, AttitudeSetpoint, OffboardWatchdog,
@@ -100,8 +105,11 @@ class FlightController:
         self._thrust_sp = 0.0
         self._out = (0.0, 0.0, 0.0, 0.0)
         self._first = True
-        self._w_prev = (0.0, 0.0, 0.0)
-        self._wdot = [0.0, 0.0, 0.0]
+        self._wdot = (0.0, 0.0, 0.0)
+        self._imu_t = math.nan                # time of the last gyro sample the loops ran on [s]
+        self._since = 0.0                     # time since then [s]
+        self._gyro: AngularVelocityFilter | None = None
+        self._yaw_tq = AlphaFilter(0.0)
         self._v_prev = (0.0, 0.0, 0.0)
         self._vdot = [0.0, 0.0, 0.0]
         self._pos_acc = math.inf              # time since the last position / attitude update [s]
@@ -123,7 +131,8 @@ class FlightController:
                              [k[i] * p[ax[i] + "D"] for i in range(3)])
         self._rate.set_feed_forward_gain([p[a + "FF"] for a in ax])
         self._rate.set_integrator_limit([p["MC_RR_INT_LIM"], p["MC_PR_INT_LIM"], p["MC_YR_INT_LIM"]])
-        self._dgyro_tau = 1.0 / (2.0 * math.pi * p["IMU_DGYRO_CUTOFF"]) if p["IMU_DGYRO_CUTOFF"] > 0 else 0.0
+        self._gyro = None                     # rebuilt at the next sample with the new cutoffs (PX4 resets too)
+        self._yaw_tq = AlphaFilter(p["MC_YAW_TQ_CUTOFF"])
         pc = self._pos
         pc.set_gains((p["MPC_XY_P"], p["MPC_XY_P"], p["MPC_Z_P"]),
                      (p["MPC_XY_VEL_P_ACC"], p["MPC_XY_VEL_P_ACC"], p["MPC_Z_VEL_P_ACC"]),
@@ -192,22 +201,18 @@ class FlightController:
         cm = self._cm
         if self._first:
             self._first = False
-            self._w_prev, self._v_prev = tuple(w), tuple(v)
+            self._v_prev = tuple(v)
             cm.pos, cm.yaw = tuple(p), yaw
             if cm.armed:
                 cm.home, cm.home_yaw = tuple(p), yaw
             self._nav.hold(p, yaw)
-        # D-term input: filtered angular acceleration (IMU_DGYRO_CUTOFF) and velocity derivative
+        # velocity derivative for the velocity D term (MPC_VELD_LP)
         if dt > 0.0:
-            a = dt / (dt + self._dgyro_tau)
-            wd, wp = self._wdot, self._w_prev
-            for i in range(3):
-                wd[i] += a * ((w[i] - wp[i]) / dt - wd[i])
             av = dt / (dt + 1.0 / (2.0 * math.pi * VELOCITY_DERIVATIVE_CUTOFF_HZ))
             vd, vp = self._vdot, self._v_prev
             for i in range(3):
                 vd[i] += av * ((v[i] - vp[i]) / dt - vd[i])
-        self._w_prev, self._v_prev = w, v
+        self._v_prev = v
         # land detector (input: last commanded collective thrust)
         ld = self._ld
         if cm.armed:
@@ -224,13 +229,32 @@ class FlightController:
         if cm.mode_changed:
             cm.mode_changed = False
             self._pos_acc = self._att_acc = math.inf   # run the outer loops now
-        out = self._control(t, dt, p, v, q, w, ld.landed)
-        self._out = out
-        return np.array(out)
+        self._since += dt
+        est_t = float(getattr(est, "t", t))
+        if est_t != self._imu_t or not cm.armed:
+            cdt, self._since = self._since, 0.0
+            if est_t != self._imu_t:
+                w = self._filter_gyro(w, est_t)
+            out = self._control(t, cdt, p, v, q, w, ld.landed)
+            self._out = out
+        return np.array(self._out)
+
+    def _filter_gyro(self, w, est_t: float) -> list[float]:
+        """New gyro sample → PX4 VehicleAngularVelocity output (rates; D-term input kept in ``_wdot``)."""
+        gdt = est_t - self._imu_t if math.isfinite(self._imu_t) else 0.0
+        self._imu_t = est_t
+        if self._gyro is None and gdt > 0.0:
+            p = self.params
+            self._gyro = AngularVelocityFilter(1.0 / gdt, p["IMU_GYRO_CUTOFF"], p["IMU_DGYRO_CUTOFF"])
+        if self._gyro is None:
+            return w
+        wf, self._wdot = self._gyro.update(w, gdt)
+        return list(wf)
 
     def _idle(self, q) -> tuple[float, float, float, float]:
         self._rate.reset_integral()
         self._pos.reset_integral()
+        self._yaw_tq.reset()
         self._q_sp, self._rate_sp, self._thrust_sp = tuple(q), (0.0, 0.0, 0.0), 0.0
         return (0.0, 0.0, 0.0, 0.0)
 
@@ -295,7 +319,7 @@ class FlightController:
         tq = rc.update(w, self._rate_sp, self._wdot, dt, landed)
         t0 = min(max(tq[0], -1.0), 1.0)
         t1 = min(max(tq[1], -1.0), 1.0)
-        t2 = min(max(tq[2], -1.0), 1.0)
+        t2 = min(max(self._yaw_tq.update(tq[2], dt), -1.0), 1.0)
         rc.set_saturation_status((t0 >= 1.0, t1 >= 1.0, t2 >= 1.0), (t0 <= -1.0, t1 <= -1.0, t2 <= -1.0))
         if not (math.isfinite(t0) and math.isfinite(t1) and math.isfinite(t2)):
             t0 = t1 = t2 = 0.0          # never publish non-finite torque (PX4 zeroes it too)
