@@ -67,11 +67,13 @@ class SensorModel:
         """Truth tuples (p NED, v NED, q FRD→NED, ω FRD, specific force FRD) → ``Estimate``.
 
         The five arrays are views of one freshly allocated (16,) array (one allocation per call).
+        ``Estimate.t`` is the time of the sample it holds (``ekf2_sih``: the last IMU sample).
         """
         if self.noiseless:
             buf = np.array((*p, *v, *q, *w, *a), dtype=float)
         elif self._ekf is not None:
             buf = self._ekf.measure(t, p, v, q, w, a, self._draw)
+            t = self._ekf.t_sample          # a held estimate keeps its sample's time (new sample ⇔ new t)
         else:
             n = self._draw()
             sp, sv, sg, sf = self._sp, self._sv, self._sg, self._sf
@@ -98,6 +100,11 @@ class _Ekf2Sih:
         self._kf: list[AxisKalman] = []
         self._t_imu = self._t_gps = -math.inf
         self._out: np.ndarray | None = None
+
+    @property
+    def t_sample(self) -> float:
+        """Time [s] of the IMU sample the current output belongs to."""
+        return self._t_imu
 
     def measure(self, t, p, v, q, w, a, draw) -> np.ndarray:
         """The (16,) estimate buffer (p, v, q, ω, f) at ``t`` [s]; ``draw(n)`` gives n N(0, 1) samples."""

@@ -26,7 +26,7 @@ NAN = math.nan
 # ---------------------------------------------------------------------------- table
 def test_required_parameters_present_with_declared_defaults():
     for name, default in [("COM_OF_LOSS_T", 1.0), ("COM_OBL_RC_ACT", 4), ("COM_DISARM_LAND", 2.0),
-                          ("MIS_TAKEOFF_ALT", 2.5), ("MPC_XY_P", 0.95), ("MC_ROLL_P", 6.5),
+                          ("MIS_TAKEOFF_ALT", 2.5), ("MPC_XY_P", 0.95), ("MC_ROLL_P", 4.0),
                           ("MPC_TILTMAX_AIR", 45.0), ("BAT_CRIT_THR", 0.07)]:
         assert DEFS[name].default == default
     for name in ("COM_DISARM_PRFLT", "MPC_THR_HOVER", "MPC_Z_P", "MPC_XY_VEL_P_ACC", "MPC_XY_VEL_I_ACC",
@@ -252,6 +252,8 @@ CASES = [
     ("MC_YAWRATE_K", 2.0, sc_fly, {}),
     ("MC_YR_INT_LIM", 0.0, sc_fly, {}),
     ("IMU_DGYRO_CUTOFF", 0.0, sc_fly, {}),
+    ("IMU_GYRO_CUTOFF", 0.0, sc_fly, {}),
+    ("MC_YAW_TQ_CUTOFF", 0.0, sc_fly, {}),
     ("LNDMC_TRIG_TIME", 3.0, sc_ground, {}),
     ("LNDMC_Z_VEL_MAX", 0.1, sc_ground, {}),
     ("LNDMC_XY_VEL_MAX", 0.2, sc_ground, {}),

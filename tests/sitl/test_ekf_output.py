@@ -1,0 +1,76 @@
+"""EKF2-like estimator output on SIH sensors (sitl.ekf_output, SensorModel model = "ekf2_sih")."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from sitl.config import Sensors
+from sitl.ekf_output import AxisKalman, gnss_observation_std
+from sitl.sensors import SensorModel
+
+
+def test_gnss_observation_noise_is_ekf2s():
+    # GIVEN SIH's reported accuracies (h_acc 0.9, v_acc 1.78, s_acc 0.4) and EKF2's floors (0.5, 0.3)
+    pos, vel = gnss_observation_std(0.9, 1.78, 0.4, 0.5, 0.3)
+    # THEN EKF2 uses the larger of each (gps_control.cpp, gnss_height_control.cpp)
+    assert pos == (0.9, 0.9, 1.78) and vel == (0.4, 0.4, 0.4)
+    # and the floors win over better receivers
+    pos, vel = gnss_observation_std(0.1, 0.1, 0.05, 0.5, 0.3)
+    assert pos == (0.5, 0.5, 0.75) and vel == (0.3, 0.3, 0.3)
+
+
+def test_axis_kalman_tracks_the_truth_within_its_covariance():
+    # GIVEN an axis moving at constant acceleration, measured with noise at 8 Hz, accel at 250 Hz
+    rng = np.random.default_rng(3)
+    kf = AxisKalman(0.35, 0.9, 0.4)
+    dt, a, errs = 0.004, 0.2, []
+    for k in range(1, 250 * 60):
+        t = k * dt
+        kf.predict(a + 1.0 * rng.standard_normal(), dt)
+        if k % 31 == 0:
+            kf.fuse_position(0.5 * a * t * t + 0.2 * rng.standard_normal())
+            kf.fuse_velocity(a * t + 0.07 * rng.standard_normal())
+        if t > 20.0:
+            errs.append(kf.p - 0.5 * a * t * t)
+    # THEN the position error is unbiased-ish, of the order its covariance says, and centimetres-to-decimetres
+    e = np.array(errs)
+    assert abs(e.mean()) < 0.1
+    assert 0.01 < e.std() < 3.0 * math.sqrt(kf.covariance[0]) + 0.05
+
+
+def _cfg(**kw):
+    return Sensors(model="ekf2_sih", attitude_std_deg=0.0, **kw)
+
+
+def _truth(sm, t):
+    return sm.measure(t, (1.0, 2.0, -3.0), (0.0, 0.0, 0.0), (1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0),
+                      (0.0, 0.0, -9.80665), False)
+
+
+def test_ekf2_sih_output_is_held_between_imu_samples():
+    # GIVEN the SIH model at 250 Hz, read every 1 ms
+    sm = SensorModel(_cfg(imu_rate_hz=250.0), np.random.default_rng(1))
+    ests = [_truth(sm, k * 0.001) for k in range(12)]
+    # THEN a new sample (time stamp and values) comes every 4th read, the same one in between
+    ts = [e.t for e in ests]
+    assert ts == [0.0] * 4 + [0.004] * 4 + [0.008] * 4
+    assert np.array_equal(ests[1].omega_frd, ests[0].omega_frd)
+    assert not np.array_equal(ests[4].omega_frd, ests[0].omega_frd)
+
+
+def test_ekf2_sih_gyro_noise_per_axis_is_sihs():
+    # GIVEN SIH's armed gyro noise (0.14, 0.07, 0.03) rad/s
+    sm = SensorModel(_cfg(imu_rate_hz=1000.0), np.random.default_rng(2))
+    w = np.array([_truth(sm, k * 0.001).omega_frd for k in range(4000)])
+    # THEN each body axis has its own σ
+    assert w.std(0) == pytest.approx((0.14, 0.07, 0.03), rel=0.08)
+
+
+def test_white_model_unchanged_by_the_new_keys():
+    # GIVEN the default (white) model WHEN measured THEN the estimate changes every read (no hold)
+    sm = SensorModel(Sensors(), np.random.default_rng(1))
+    a, b = _truth(sm, 0.0), _truth(sm, 0.001)
+    assert a.t == 0.0 and b.t == 0.001 and not np.array_equal(a.p_ned, b.p_ned)
