@@ -101,6 +101,8 @@ class FlightController:
         self._alloc = allocator_for_vehicle(vehicle)
         self._alloc_idle = AllocationResult((0.0,) * self._alloc.n, (0.0, 0.0, 0.0, 0.0), False)
         self._alloc_res = self._alloc_idle
+        self._gyro: AngularVelocityFilter | None = None   # built at the second gyro sample (its rate)
+        self._yaw_tq = AlphaFilter(0.0)
         self._apply_params()
         self.params.on_change(lambda name, value: self._apply_params())
         self._sp: ActuatorSetpoint | AttitudeSetpoint | None = None
@@ -113,8 +115,6 @@ class FlightController:
         self._wdot = (0.0, 0.0, 0.0)
         self._imu_t = math.nan                # time of the last gyro sample the loops ran on [s]
         self._since = 0.0                     # time since then [s]
-        self._gyro: AngularVelocityFilter | None = None
-        self._yaw_tq = AlphaFilter(0.0)
         self._v_prev = (0.0, 0.0, 0.0)
         self._vdot = [0.0, 0.0, 0.0]
         self._pos_acc = math.inf              # time since the last position / attitude update [s]
