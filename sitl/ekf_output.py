@@ -7,12 +7,19 @@ Structure (PX4 at 02e73e3b):
   (``src/modules/simulation/simulator_sih/sih.cpp``: accel 0.5, 1.7, 1.4 m/s², gyro 0.14, 0.07, 0.03 rad/s).
 - GNSS at ``gps_rate_hz`` (``SensorGpsSim``: 125 ms, position noise 0.2, 0.2, 0.5 m N/E/D, velocity
   noise 0.06, 0.077, 0.158 m/s; it reports h_acc 0.9 m, v_acc 1.78 m, s_acc 0.4 m/s).
-- Position/velocity: per NED axis a two-state Kalman filter driven by the measured acceleration
-  (process noise EKF2_ACC_NOISE) and corrected by each GNSS sample with EKF2's observation noise:
+- Position/velocity: per NED axis a Kalman filter driven by the measured acceleration, rotated by
+  the *estimated* attitude (process noise EKF2_ACC_NOISE), corrected by each GNSS sample with
+  EKF2's observation noise:
   position σ = max(h_acc, EKF2_GPS_P_NOISE) (height max(v_acc, 1.5·EKF2_GPS_P_NOISE)), velocity
   σ = max(s_acc, EKF2_GPS_V_NOISE) (``gps_control.cpp``, ``gnss_height_control.cpp``). This is the
   translational part of EKF2 with its output predictor (no fusion-horizon delay: the airframe sets
-  EKF2_GPS_DELAY 0); EKF2's bias states, baro aiding and attitude coupling are left out.
+  EKF2_GPS_DELAY 0). EKF2's bias states and baro aiding are left out.
+- Tilt: the estimated attitude integrates the noisy gyro, so it carries a tilt error δ (world-frame
+  rotation vector) that makes the measured acceleration rotate by δ: e = (−g δ_y, g δ_x) [m/s²] in
+  N, E. With GNSS in use EKF2 does not fuse gravity (``gravity_fusion.cpp``:
+  ``!isHorizontalAidingActive()``), so tilt is observed only through velocity: the N and E filters
+  carry e as a third state (random walk with EKF2_GYR_NOISE · g) and each fusion feeds the
+  estimated e back into δ and resets it (error-state form). Yaw error is not modelled.
 - Output: updated at the IMU rate and held in between (one IMU sample of delay at most).
 
 Frames: NED world, FRD body, SI units.
@@ -22,7 +29,11 @@ from __future__ import annotations
 
 import math
 
-__all__ = ["AxisKalman", "gnss_observation_std"]
+import numpy as np
+
+__all__ = ["AxisKalman", "TiltAxisKalman", "gnss_observation_std", "EKF2_PREDICT_S"]
+
+EKF2_PREDICT_S = 0.01   # s, EKF2_PREDICT_US default 10000 (ekf2/module.yaml): the period EKF2_GYR_NOISE applies to
 
 
 def gnss_observation_std(h_acc: float, v_acc: float, s_acc: float, p_noise: float, v_noise: float
@@ -94,6 +105,80 @@ class AxisKalman:
         self.p += kp * r
         self.v += kv * r
         self._ppp, self._ppv, self._pvv = ppp - kp * ppv, (1.0 - kv) * ppv, (1.0 - kv) * pvv
+
+
+class TiltAxisKalman:
+    """Horizontal axis filter with states (p [m], v [m/s], e [m/s²]): e the acceleration error from tilt.
+
+    v̇ = a_meas − e; e is a random walk of density (g · gyro_noise)² (EKF2_GYR_NOISE as rad/s per
+    EKF prediction, as EKF2 models it). After each fusion the caller moves ``e`` into the attitude
+    (``take_tilt``) and the state restarts at 0 with its covariance kept.
+
+    Parameters
+    ----------
+    acc_noise, pos_std, vel_std : float
+        As ``AxisKalman``.
+    gyro_noise : float
+        EKF2_GYR_NOISE [rad/s]. ``predict_dt`` [s]: EKF2's prediction period (EKF2_PREDICT_US).
+    """
+
+    __slots__ = ("p", "v", "e", "_q2", "_qe2", "_rp2", "_rv2", "_P")
+
+    def __init__(self, acc_noise: float, pos_std: float, vel_std: float, gyro_noise: float, p0: float = 0.0,
+                 v0: float = 0.0, predict_dt: float = EKF2_PREDICT_S) -> None:
+        self.p, self.v, self.e = float(p0), float(v0), 0.0
+        self._q2 = float(acc_noise) ** 2
+        self._qe2 = (9.80665 * float(gyro_noise)) ** 2 * float(predict_dt)   # per second of prediction
+        self._rp2, self._rv2 = float(pos_std) ** 2, float(vel_std) ** 2
+        self._P = np.diag([self._rp2, self._rv2, self._qe2 * 100.0])
+
+    def predict(self, acc: float, dt: float) -> None:
+        """Propagate with measured acceleration ``acc`` [m/s²] over ``dt`` [s]."""
+        a = acc - self.e
+        self.p += self.v * dt + 0.5 * a * dt * dt
+        self.v += a * dt
+        F = np.array([[1.0, dt, -0.5 * dt * dt], [0.0, 1.0, -dt], [0.0, 0.0, 1.0]])
+        G = np.array([0.5 * dt * dt, dt, 0.0])
+        self._P = F @ self._P @ F.T + self._q2 * np.outer(G, G)
+        self._P[2, 2] += self._qe2 * dt
+
+    def _fuse(self, idx: int, z: float, r2: float) -> None:
+        P = self._P
+        s = P[idx, idx] + r2
+        k = P[:, idx] / s
+        x = np.array([self.p, self.v, self.e]) + k * (z - (self.p, self.v)[idx])
+        self.p, self.v, self.e = float(x[0]), float(x[1]), float(x[2])
+        self._P = P - np.outer(k, P[idx, :])
+
+    def fuse_position(self, z: float) -> None:
+        """Scalar update with a position observation z [m]."""
+        self._fuse(0, z, self._rp2)
+
+    def fuse_velocity(self, z: float) -> None:
+        """Scalar update with a velocity observation z [m/s]."""
+        self._fuse(1, z, self._rv2)
+
+    def take_tilt(self) -> float:
+        """The estimated acceleration error [m/s²], moved out of the filter (state reset to 0)."""
+        e, self.e = self.e, 0.0
+        return e
+
+
+def tilt_quaternion(dx: float, dy: float) -> tuple[float, float, float, float]:
+    """Unit quaternion of the small world-frame rotation vector (dx, dy, 0) [rad]."""
+    a = math.hypot(dx, dy)
+    if a < 1e-12:
+        return (1.0, 0.0, 0.0, 0.0)
+    s = math.sin(0.5 * a) / a
+    return (math.cos(0.5 * a), dx * s, dy * s, 0.0)
+
+
+def qmul(a, b) -> tuple[float, float, float, float]:
+    """Hamilton product a ⊗ b of (w, x, y, z) quaternions."""
+    return (a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3],
+            a[0] * b[1] + a[1] * b[0] + a[2] * b[3] - a[3] * b[2],
+            a[0] * b[2] - a[1] * b[3] + a[2] * b[0] + a[3] * b[1],
+            a[0] * b[3] + a[1] * b[2] - a[2] * b[1] + a[3] * b[0])
 
 
 def rotate_frd_to_ned(q, x: float, y: float, z: float) -> tuple[float, float, float]:

@@ -15,7 +15,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from sitl.ekf_output import AxisKalman, gnss_observation_std, is_due, rotate_frd_to_ned
+from sitl.ekf_output import (AxisKalman, TiltAxisKalman, gnss_observation_std, is_due, qmul, rotate_frd_to_ned,
+                             tilt_quaternion)
 
 __all__ = ["Estimate", "SensorModel"]
 
@@ -95,9 +96,10 @@ class _Ekf2Sih:
         self._sg, self._sa = cfg.imu_gyro_std_frd, cfg.imu_accel_std_frd
         self._sgp, self._sgv = cfg.gps_position_std_ned, cfg.gps_velocity_std_ned
         self._rp, self._rv = gnss_observation_std(*cfg.gps_accuracy, cfg.ekf_gps_p_noise, cfg.ekf_gps_v_noise)
-        self._qa = cfg.ekf_acc_noise
+        self._qa, self._qg = cfg.ekf_acc_noise, cfg.ekf_gyr_noise
+        self._tilt = [0.0, 0.0]     # world-frame tilt error of the attitude estimate (rotation vector x, y) [rad]
         self._satt = math.radians(cfg.attitude_std_deg)
-        self._kf: list[AxisKalman] = []
+        self._kf: list = []         # N, E: TiltAxisKalman; D: AxisKalman
         self._t_imu = self._t_gps = -math.inf
         self._out: np.ndarray | None = None
 
@@ -114,25 +116,39 @@ class _Ekf2Sih:
         self._t_imu = t
         n = draw(9)
         sg, sa = self._sg, self._sa
-        gyro = (w[0] + sg[0] * n[0], w[1] + sg[1] * n[1], w[2] + sg[2] * n[2])
+        ng = (sg[0] * n[0], sg[1] * n[1], sg[2] * n[2])
+        gyro = (w[0] + ng[0], w[1] + ng[1], w[2] + ng[2])
         acc = (a[0] + sa[0] * n[3], a[1] + sa[1] * n[4], a[2] + sa[2] * n[5])
         if not self._kf:
-            self._kf = [AxisKalman(self._qa, self._rp[i], self._rv[i], p[i], v[i]) for i in range(3)]
+            self._kf = [TiltAxisKalman(self._qa, self._rp[i], self._rv[i], self._qg, p[i], v[i]) for i in range(2)]
+            self._kf.append(AxisKalman(self._qa, self._rp[2], self._rv[2], p[2], v[2]))
         else:
-            an = rotate_frd_to_ned(q, *acc)
-            g = (0.0, 0.0, 9.80665)
-            for i in range(3):
-                self._kf[i].predict(an[i] + g[i], dt)
+            # the attitude estimate integrates the gyro noise: world-frame tilt error grows by R(q)·n_g·dt
+            gw = rotate_frd_to_ned(q, *ng)
+            self._tilt[0] += gw[0] * dt
+            self._tilt[1] += gw[1] * dt
+        q_est = qmul(tilt_quaternion(*self._tilt), q)
+        an = rotate_frd_to_ned(q_est, *acc)
+        for i, g in enumerate((0.0, 0.0, 9.80665)):
+            self._kf[i].predict(an[i] + g, dt)
         if is_due(t, self._t_gps, self._gps_dt):
-            self._t_gps = t
-            m = draw(6)
-            for i, kf in enumerate(self._kf):
-                kf.fuse_position(p[i] + self._sgp[i] * m[i])
-                kf.fuse_velocity(v[i] + self._sgv[i] * m[3 + i])
-        qn = _perturb(q, self._satt, n[6], n[7], n[8])
+            self._fuse_gnss(t, p, v, draw(6))
+            q_est = qmul(tilt_quaternion(*self._tilt), q)
+        qn = _perturb(q_est, self._satt, n[6], n[7], n[8])
         kf = self._kf
         self._out = np.array((kf[0].p, kf[1].p, kf[2].p, kf[0].v, kf[1].v, kf[2].v, *qn, *gyro, *acc))
         return self._out.copy()
+
+    def _fuse_gnss(self, t, p, v, m) -> None:
+        """Fuse one GNSS sample (noise ``m``, 6 N(0, 1)); move the estimated tilt into the attitude error."""
+        self._t_gps = t
+        for i, kf in enumerate(self._kf):
+            kf.fuse_position(p[i] + self._sgp[i] * m[i])
+            kf.fuse_velocity(v[i] + self._sgv[i] * m[3 + i])
+        g = 9.80665
+        e_n, e_e = self._kf[0].take_tilt(), self._kf[1].take_tilt()   # e = (−g δ_y, g δ_x)
+        self._tilt[0] -= e_e / g
+        self._tilt[1] += e_n / g
 
 
 def _perturb(q, sa: float, n0: float, n1: float, n2: float) -> tuple[float, float, float, float]:
