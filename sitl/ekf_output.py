@@ -31,7 +31,9 @@ import math
 
 import numpy as np
 
-__all__ = ["AxisKalman", "TiltAxisKalman", "gnss_observation_std", "EKF2_PREDICT_S"]
+from sitl.fc.attitude_control import qmul
+
+__all__ = ["EKF2_PREDICT_S", "AxisKalman", "TiltAxisKalman", "gnss_observation_std"]
 
 EKF2_PREDICT_S = 0.01   # s, EKF2_PREDICT_US default 10000 (ekf2/module.yaml): the period EKF2_GYR_NOISE applies to
 
@@ -50,7 +52,12 @@ def gnss_observation_std(h_acc: float, v_acc: float, s_acc: float, p_noise: floa
 
 
 class AxisKalman:
-    """Constant-acceleration-input Kalman filter of one axis: state (p [m], v [m/s]).
+    """One NED axis: states (p [m], v [m/s], e [m/s²]), e the acceleration error from the tilt estimate.
+
+    v̇ = a_meas − e; e is a random walk of density (g · gyro_noise)² (EKF2_GYR_NOISE as rad/s per
+    EKF prediction, as EKF2 models it); ``gyro_noise = 0`` (vertical axis) keeps e at 0. After each
+    fusion the caller moves ``e`` into the attitude (``take_tilt``) and the state restarts at 0
+    with its covariance kept (error-state reset).
 
     Parameters
     ----------
@@ -58,73 +65,15 @@ class AxisKalman:
         Process noise: σ of the acceleration input [m/s²] (EKF2_ACC_NOISE).
     pos_std, vel_std : float
         Observation σ of position [m] and velocity [m/s] (``gnss_observation_std``).
+    gyro_noise : float
+        EKF2_GYR_NOISE [rad/s]. ``predict_dt`` [s]: EKF2's prediction period (EKF2_PREDICT_US).
     p0, v0 : float
         Initial state; the initial covariance is the observation variance.
     """
 
-    __slots__ = ("p", "v", "_q2", "_rp2", "_rv2", "_ppp", "_ppv", "_pvv")
+    __slots__ = ("_P", "_q2", "_qe2", "_rp2", "_rv2", "e", "p", "v")
 
-    def __init__(self, acc_noise: float, pos_std: float, vel_std: float, p0: float = 0.0, v0: float = 0.0) -> None:
-        self.p, self.v = float(p0), float(v0)
-        self._q2 = float(acc_noise) ** 2
-        self._rp2, self._rv2 = float(pos_std) ** 2, float(vel_std) ** 2
-        self._ppp, self._ppv, self._pvv = self._rp2, 0.0, self._rv2
-
-    @property
-    def covariance(self) -> tuple[float, float, float]:
-        """(P_pp [m²], P_pv [m²/s], P_vv [m²/s²])."""
-        return self._ppp, self._ppv, self._pvv
-
-    def predict(self, acc: float, dt: float) -> None:
-        """Propagate with measured acceleration ``acc`` [m/s²] over ``dt`` [s] (x⁺ = F x + G a)."""
-        self.p += self.v * dt + 0.5 * acc * dt * dt
-        self.v += acc * dt
-        q2, d2 = self._q2, dt * dt
-        ppp, ppv, pvv = self._ppp, self._ppv, self._pvv
-        # F P Fᵀ + G q² Gᵀ with F = [[1, dt], [0, 1]], G = [dt²/2, dt]
-        self._ppp = ppp + 2.0 * dt * ppv + d2 * pvv + 0.25 * d2 * d2 * q2
-        self._ppv = ppv + dt * pvv + 0.5 * d2 * dt * q2
-        self._pvv = pvv + d2 * q2
-
-    def fuse_position(self, z: float) -> None:
-        """Scalar update with a position observation z [m]."""
-        ppp, ppv, pvv = self._ppp, self._ppv, self._pvv
-        s = ppp + self._rp2
-        kp, kv = ppp / s, ppv / s
-        r = z - self.p
-        self.p += kp * r
-        self.v += kv * r
-        self._ppp, self._ppv, self._pvv = (1.0 - kp) * ppp, (1.0 - kp) * ppv, pvv - kv * ppv
-
-    def fuse_velocity(self, z: float) -> None:
-        """Scalar update with a velocity observation z [m/s]."""
-        ppp, ppv, pvv = self._ppp, self._ppv, self._pvv
-        s = pvv + self._rv2
-        kp, kv = ppv / s, pvv / s
-        r = z - self.v
-        self.p += kp * r
-        self.v += kv * r
-        self._ppp, self._ppv, self._pvv = ppp - kp * ppv, (1.0 - kv) * ppv, (1.0 - kv) * pvv
-
-
-class TiltAxisKalman:
-    """Horizontal axis filter with states (p [m], v [m/s], e [m/s²]): e the acceleration error from tilt.
-
-    v̇ = a_meas − e; e is a random walk of density (g · gyro_noise)² (EKF2_GYR_NOISE as rad/s per
-    EKF prediction, as EKF2 models it). After each fusion the caller moves ``e`` into the attitude
-    (``take_tilt``) and the state restarts at 0 with its covariance kept.
-
-    Parameters
-    ----------
-    acc_noise, pos_std, vel_std : float
-        As ``AxisKalman``.
-    gyro_noise : float
-        EKF2_GYR_NOISE [rad/s]. ``predict_dt`` [s]: EKF2's prediction period (EKF2_PREDICT_US).
-    """
-
-    __slots__ = ("p", "v", "e", "_q2", "_qe2", "_rp2", "_rv2", "_P")
-
-    def __init__(self, acc_noise: float, pos_std: float, vel_std: float, gyro_noise: float, p0: float = 0.0,
+    def __init__(self, acc_noise: float, pos_std: float, vel_std: float, gyro_noise: float = 0.0, p0: float = 0.0,
                  v0: float = 0.0, predict_dt: float = EKF2_PREDICT_S) -> None:
         self.p, self.v, self.e = float(p0), float(v0), 0.0
         self._q2 = float(acc_noise) ** 2
@@ -132,8 +81,13 @@ class TiltAxisKalman:
         self._rp2, self._rv2 = float(pos_std) ** 2, float(vel_std) ** 2
         self._P = np.diag([self._rp2, self._rv2, self._qe2 * 100.0])
 
+    @property
+    def covariance(self):
+        """The (3, 3) covariance of (p, v, e)."""
+        return self._P.copy()
+
     def predict(self, acc: float, dt: float) -> None:
-        """Propagate with measured acceleration ``acc`` [m/s²] over ``dt`` [s]."""
+        """Propagate with measured acceleration ``acc`` [m/s²] over ``dt`` [s] (x⁺ = F x + G a)."""
         a = acc - self.e
         self.p += self.v * dt + 0.5 * a * dt * dt
         self.v += a * dt
@@ -171,14 +125,6 @@ def tilt_quaternion(dx: float, dy: float) -> tuple[float, float, float, float]:
         return (1.0, 0.0, 0.0, 0.0)
     s = math.sin(0.5 * a) / a
     return (math.cos(0.5 * a), dx * s, dy * s, 0.0)
-
-
-def qmul(a, b) -> tuple[float, float, float, float]:
-    """Hamilton product a ⊗ b of (w, x, y, z) quaternions."""
-    return (a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3],
-            a[0] * b[1] + a[1] * b[0] + a[2] * b[3] - a[3] * b[2],
-            a[0] * b[2] - a[1] * b[3] + a[2] * b[0] + a[3] * b[1],
-            a[0] * b[3] + a[1] * b[2] - a[2] * b[1] + a[3] * b[0])
 
 
 def rotate_frd_to_ned(q, x: float, y: float, z: float) -> tuple[float, float, float]:

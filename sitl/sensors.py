@@ -15,8 +15,14 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from sitl.ekf_output import (AxisKalman, TiltAxisKalman, gnss_observation_std, is_due, qmul, rotate_frd_to_ned,
-                             tilt_quaternion)
+from sitl.ekf_output import (
+    AxisKalman,
+    gnss_observation_std,
+    is_due,
+    qmul,
+    rotate_frd_to_ned,
+    tilt_quaternion,
+)
 
 __all__ = ["Estimate", "SensorModel"]
 
@@ -99,7 +105,7 @@ class _Ekf2Sih:
         self._qa, self._qg = cfg.ekf_acc_noise, cfg.ekf_gyr_noise
         self._tilt = [0.0, 0.0]     # world-frame tilt error of the attitude estimate (rotation vector x, y) [rad]
         self._satt = math.radians(cfg.attitude_std_deg)
-        self._kf: list = []         # N, E: TiltAxisKalman; D: AxisKalman
+        self._kf: list[AxisKalman] = []   # N, E, D
         self._t_imu = self._t_gps = -math.inf
         self._out: np.ndarray | None = None
 
@@ -120,20 +126,20 @@ class _Ekf2Sih:
         gyro = (w[0] + ng[0], w[1] + ng[1], w[2] + ng[2])
         acc = (a[0] + sa[0] * n[3], a[1] + sa[1] * n[4], a[2] + sa[2] * n[5])
         if not self._kf:
-            self._kf = [TiltAxisKalman(self._qa, self._rp[i], self._rv[i], self._qg, p[i], v[i]) for i in range(2)]
-            self._kf.append(AxisKalman(self._qa, self._rp[2], self._rv[2], p[2], v[2]))
+            gyr = (self._qg, self._qg, 0.0)       # tilt couples into N and E only
+            self._kf = [AxisKalman(self._qa, self._rp[i], self._rv[i], gyr[i], p[i], v[i]) for i in range(3)]
         else:
             # the attitude estimate integrates the gyro noise: world-frame tilt error grows by R(q)·n_g·dt
             gw = rotate_frd_to_ned(q, *ng)
             self._tilt[0] += gw[0] * dt
             self._tilt[1] += gw[1] * dt
-        q_est = qmul(tilt_quaternion(*self._tilt), q)
+        q_est = qmul(*tilt_quaternion(*self._tilt), *q)
         an = rotate_frd_to_ned(q_est, *acc)
         for i, g in enumerate((0.0, 0.0, 9.80665)):
             self._kf[i].predict(an[i] + g, dt)
         if is_due(t, self._t_gps, self._gps_dt):
             self._fuse_gnss(t, p, v, draw(6))
-            q_est = qmul(tilt_quaternion(*self._tilt), q)
+            q_est = qmul(*tilt_quaternion(*self._tilt), *q)
         qn = _perturb(q_est, self._satt, n[6], n[7], n[8])
         kf = self._kf
         self._out = np.array((kf[0].p, kf[1].p, kf[2].p, kf[0].v, kf[1].v, kf[2].v, *qn, *gyro, *acc))

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 
-__all__ = ["LowPassFilter2p", "AlphaFilter", "AngularVelocityFilter"]
+__all__ = ["AlphaFilter", "AngularVelocityFilter", "LowPassFilter2p"]
 
 
 class LowPassFilter2p:
@@ -23,7 +23,7 @@ class LowPassFilter2p:
     Disabled (output = input) when cutoff ≤ 0 or ≥ sample/2, as PX4's ``set_cutoff_frequency``.
     """
 
-    __slots__ = ("_b0", "_b1", "_b2", "_a1", "_a2", "_d1", "_d2", "enabled")
+    __slots__ = ("_a1", "_a2", "_b0", "_b1", "_b2", "_d1", "_d2", "enabled")
 
     def __init__(self, sample_hz: float, cutoff_hz: float) -> None:
         self._d1 = self._d2 = 0.0
@@ -85,7 +85,7 @@ class AngularVelocityFilter:
         IMU_GYRO_CUTOFF and IMU_DGYRO_CUTOFF [Hz].
     """
 
-    __slots__ = ("_lp", "_ld", "_prev")
+    __slots__ = ("_ld", "_lp", "_prev")
 
     def __init__(self, sample_hz: float, gyro_cutoff_hz: float, dgyro_cutoff_hz: float) -> None:
         self._lp = [LowPassFilter2p(sample_hz, gyro_cutoff_hz) for _ in range(3)]

@@ -71,7 +71,7 @@ def attitude_step(vehicle, overrides=None, *, axis: str = "roll", step: float = 
     fc = FlightController(vehicle, overrides, initially_armed=True)
     body = RigidBodyDouble(vehicle, tau=tau, p=(0.0, 0.0, -10.0), ground=False, drag=0.0)
     thrust = fc.params["MPC_THR_HOVER"]
-    every = max(1, int(round(1.0 / (imu_rate_hz * _DT))))
+    every = max(1, round(1.0 / (imu_rate_hz * _DT)))
     sp = [0.0, 0.0, 0.0]
     est: DoubleEstimate | None = None
     rows = []

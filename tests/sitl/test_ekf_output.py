@@ -38,7 +38,7 @@ def test_axis_kalman_tracks_the_truth_within_its_covariance():
     # THEN the position error is unbiased-ish, of the order its covariance says, and centimetres-to-decimetres
     e = np.array(errs)
     assert abs(e.mean()) < 0.1
-    assert 0.01 < e.std() < 3.0 * math.sqrt(kf.covariance[0]) + 0.05
+    assert 0.01 < e.std() < 3.0 * math.sqrt(kf.covariance[0, 0]) + 0.05
 
 
 def _cfg(**kw):
@@ -74,3 +74,26 @@ def test_white_model_unchanged_by_the_new_keys():
     sm = SensorModel(Sensors(), np.random.default_rng(1))
     a, b = _truth(sm, 0.0), _truth(sm, 0.001)
     assert a.t == 0.0 and b.t == 0.001 and not np.array_equal(a.p_ned, b.p_ned)
+
+
+def _hover_tilt_errors(seconds=60.0, yaw=math.pi / 2):
+    q = (math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))
+    sm = SensorModel(_cfg(), np.random.default_rng(5))
+    out = []
+    for k in range(int(seconds * 250)):
+        e = sm.measure(k * 0.004, (0, 0, -2), (0, 0, 0), q, (0, 0, 0), (0, 0, -9.80665), False)
+        w, x, y, z = e.q
+        out.append((math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y)), math.asin(2 * (w * y - z * x))))
+    return np.array(out)[2500:]
+
+
+def test_attitude_estimate_tilt_error_follows_the_gyro_noise_and_is_bounded_by_gnss():
+    # GIVEN a hovering vehicle and SIH's gyro noise (roll 0.14, pitch 0.07 rad/s)
+    r = _hover_tilt_errors()
+    # THEN the attitude estimate wanders (EKF2 fuses no gravity with GNSS), roll about twice pitch,
+    # and GNSS velocity keeps it bounded at a fraction of a degree to a degree
+    s = r.std(0)
+    assert 0.005 < s[0] < 0.022 and 0.002 < s[1] < 0.012
+    assert 1.5 < s[0] / s[1] < 3.0
+    # and the error is slow (EKF2's velocity-observed tilt): its 1 s increments are far below its spread
+    assert np.std(r[250:, 0] - r[:-250, 0]) < s[0]

@@ -49,7 +49,7 @@ def test_alpha_filter_time_constant():
     f = AlphaFilter(20.0)
     tau = 1 / (2 * math.pi * 20.0)
     # WHEN a unit step is applied for one time constant
-    n = int(round(tau / 0.001))
+    n = round(tau / 0.001)
     for _ in range(n):
         y = f.update(1.0, 0.001)
     # THEN it has reached PX4's discrete 1 − (1 − α)^n, α = dt/(dt + τ), ≈ 1 − 1/e

@@ -71,7 +71,7 @@ def test_yaw_torque_is_low_passed_at_mc_yaw_tq_cutoff():
     # THEN without the filter the yaw torque jumps at once, with PX4's 2 Hz it rises with τ = 80 ms
     assert unfiltered[1] == pytest.approx(unfiltered[-1], rel=0.05)
     tau = 1 / (2 * math.pi * 2.0)
-    k = int(round(tau / 0.001))
+    k = round(tau / 0.001)
     assert filtered[k] / unfiltered[k] == pytest.approx(1 - math.exp(-1), abs=0.05)
 
 
