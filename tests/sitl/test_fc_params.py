@@ -52,7 +52,7 @@ def test_paper_vehicle_rate_gains_scaled_by_inertia_over_torque_max():
     assert vals["MC_ROLLRATE_P"] == pytest.approx(0.15 * s[0], rel=1e-5)
     assert vals["MC_YAWRATE_P"] == pytest.approx(1.0 * s[1], rel=1e-5)
     assert vals["MPC_THR_HOVER"] == pytest.approx(2.0 * 9.80665 / 200.0, rel=1e-5)
-    assert vals["MC_ROLL_P"] == 6.5           # attitude gains are [1/s]: vehicle independent
+    assert vals["MC_ROLL_P"] == 4.0           # attitude gains are [1/s]: vehicle independent (PX4 default)
 
 
 def test_overrides_validated_by_name_and_range():
