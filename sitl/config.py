@@ -10,6 +10,7 @@ Shape of the table (every key but ``physics_rate_hz`` has a default; see the dat
     [sitl.disturbance]            # enabled, torque_is_acceleration, scale
     [sitl.wind]                   # steady_enu, turbulence ("none" | "dryden"), turbulence_intensity, …
     [sitl.sensors]                # noiseless, position_std, velocity_std, attitude_std_deg, gyro_std, accel_std
+                                  # model ("white" | "ekf2_sih"), imu_*, gps_*, ekf_* (sitl/ekf_output.py)
     [sitl.ground_contact]         # friction
     [sitl.fc]                     # PX4 parameter overrides {name: value}, read by the FC
 """
