@@ -88,6 +88,8 @@ class Sensors:
     ekf_gps_p_noise: float = field(0.5, range=(0.01, 10.0))    # m, EKF2_GPS_P_NOISE
     ekf_gps_v_noise: float = field(0.3, range=(0.01, 5.0))     # m/s, EKF2_GPS_V_NOISE
     ekf_gyr_noise: float = field(0.015, range=(0.0001, 1.0))   # rad/s, EKF2_GYR_NOISE
+    ekf_tau_vel: float = field(0.25, range=(0.0, 10.0))        # s, EKF2_TAU_VEL (output predictor)
+    ekf_tau_pos: float = field(0.25, range=(0.0, 10.0))        # s, EKF2_TAU_POS (output predictor)
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)

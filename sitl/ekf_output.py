@@ -20,7 +20,10 @@ Structure (PX4 at 02e73e3b):
   ``!isHorizontalAidingActive()``), so tilt is observed only through velocity: the N and E filters
   carry e as a third state (random walk with EKF2_GYR_NOISE · g) and each fusion feeds the
   estimated e back into δ and resets it (error-state form). Yaw error is not modelled.
-- Output: updated at the IMU rate and held in between (one IMU sample of delay at most).
+- Output: EKF2's output predictor (``output_predictor.cpp``): output states propagated with the
+  IMU at its rate, pulled toward the filter's states at each EKF update (EKF2_PREDICT_US) by a
+  complementary filter with EKF2_TAU_VEL / EKF2_TAU_POS (PD plus a small integral), so GNSS
+  corrections reach ODOMETRY smoothed over ≈ 0.25 s; updated at the IMU rate and held in between.
 
 Frames: NED world, FRD body, SI units.
 """
@@ -116,6 +119,40 @@ class AxisKalman:
         """The estimated acceleration error [m/s²], moved out of the filter (state reset to 0)."""
         e, self.e = self.e, 0.0
         return e
+
+
+class OutputPredictor:
+    """EKF2's output complementary filter for one axis: (p [m], v [m/s]) tracking the filter's states.
+
+    Parameters
+    ----------
+    tau_vel, tau_pos : float
+        EKF2_TAU_VEL, EKF2_TAU_POS [s]. ``ekf_dt`` [s]: the EKF update period (EKF2_PREDICT_US).
+    p0, v0 : float
+        Initial output state.
+    """
+
+    __slots__ = ("p", "v", "_gv", "_gp", "_iv", "_ip")
+
+    def __init__(self, tau_vel: float, tau_pos: float, ekf_dt: float = EKF2_PREDICT_S, p0: float = 0.0,
+                 v0: float = 0.0) -> None:
+        self.p, self.v = float(p0), float(v0)
+        self._gv = ekf_dt / min(max(tau_vel, ekf_dt), 10.0)
+        self._gp = ekf_dt / min(max(tau_pos, ekf_dt), 10.0)
+        self._iv = self._ip = 0.0
+
+    def predict(self, acc: float, dt: float) -> None:
+        """Propagate with the (corrected) measured acceleration [m/s²] over ``dt`` [s]."""
+        self.p += self.v * dt + 0.5 * acc * dt * dt
+        self.v += acc * dt
+
+    def correct(self, p_ekf: float, v_ekf: float) -> None:
+        """One EKF update: pull toward the filter's (p, v) (``OutputPredictor::correctOutputStates``)."""
+        ev, ep = v_ekf - self.v, p_ekf - self.p
+        self._iv += ev
+        self._ip += ep
+        self.v += ev * self._gv + self._iv * self._gv * self._gv * 0.1
+        self.p += ep * self._gp + self._ip * self._gp * self._gp * 0.1
 
 
 def tilt_quaternion(dx: float, dy: float) -> tuple[float, float, float, float]:

@@ -16,7 +16,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from sitl.ekf_output import (
+    EKF2_PREDICT_S,
     AxisKalman,
+    OutputPredictor,
     gnss_observation_std,
     is_due,
     qmul,
@@ -106,6 +108,9 @@ class _Ekf2Sih:
         self._tilt = [0.0, 0.0]     # world-frame tilt error of the attitude estimate (rotation vector x, y) [rad]
         self._satt = math.radians(cfg.attitude_std_deg)
         self._kf: list[AxisKalman] = []   # N, E, D
+        self._op: list[OutputPredictor] = []
+        self._tau = (cfg.ekf_tau_vel, cfg.ekf_tau_pos)
+        self._t_ekf = -math.inf
         self._t_imu = self._t_gps = -math.inf
         self._out: np.ndarray | None = None
 
@@ -128,6 +133,7 @@ class _Ekf2Sih:
         if not self._kf:
             gyr = (self._qg, self._qg, 0.0)       # tilt couples into N and E only
             self._kf = [AxisKalman(self._qa, self._rp[i], self._rv[i], gyr[i], p[i], v[i]) for i in range(3)]
+            self._op = [OutputPredictor(*self._tau, EKF2_PREDICT_S, p[i], v[i]) for i in range(3)]
         else:
             # the attitude estimate integrates the gyro noise: world-frame tilt error grows by R(q)·n_g·dt
             gw = rotate_frd_to_ned(q, *ng)
@@ -136,13 +142,18 @@ class _Ekf2Sih:
         q_est = qmul(*tilt_quaternion(*self._tilt), *q)
         an = rotate_frd_to_ned(q_est, *acc)
         for i, g in enumerate((0.0, 0.0, 9.80665)):
+            self._op[i].predict(an[i] + g - self._kf[i].e, dt)
             self._kf[i].predict(an[i] + g, dt)
         if is_due(t, self._t_gps, self._gps_dt):
             self._fuse_gnss(t, p, v, draw(6))
             q_est = qmul(*tilt_quaternion(*self._tilt), *q)
+        if is_due(t, self._t_ekf, EKF2_PREDICT_S):
+            self._t_ekf = t
+            for kf, op in zip(self._kf, self._op):
+                op.correct(kf.p, kf.v)
         qn = _perturb(q_est, self._satt, n[6], n[7], n[8])
-        kf = self._kf
-        self._out = np.array((kf[0].p, kf[1].p, kf[2].p, kf[0].v, kf[1].v, kf[2].v, *qn, *gyro, *acc))
+        op = self._op
+        self._out = np.array((op[0].p, op[1].p, op[2].p, op[0].v, op[1].v, op[2].v, *qn, *gyro, *acc))
         return self._out.copy()
 
     def _fuse_gnss(self, t, p, v, m) -> None:
