@@ -106,7 +106,9 @@ def test_rates_with_attitude_are_feed_forward():
     for t in (0.01, 0.02, 0.03):
         fc.on_attitude_setpoint(t, 0, (1, 0, 0, 0), (0.0, 0.0, 0.5), 0.5)
     fc.handle_command(176, (1, MainMode.OFFBOARD, 0, 0, 0, 0, 0), 0.03)
-    fc.update(0.031, 0.001, RigidBodyDouble(VEH, ground=False, p=(0, 0, -5)).estimate())
+    body = RigidBodyDouble(VEH, ground=False, p=(0, 0, -5))
+    body.t = 0.031                  # a new sample: the FC's loops run on new estimate times only
+    fc.update(0.031, 0.001, body.estimate())
     _, rate_sp, _ = fc.attitude_target
     assert rate_sp == pytest.approx((0.0, 0.0, 0.5))     # level and at the setpoint: only the ff remains
 
