@@ -73,6 +73,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_tools(sub)
     sub.add_parser("compare", help="every controller on one scenario beside the paper's Table 3; "
                    "companion compare --help for its options")
+    sub.add_parser("fidelity", help="the same flights on PX4 SIH (live or recorded) and on our SITL, side by "
+                   "side; companion fidelity --help for its options")
     sub.add_parser("sweep", help="Monte Carlo robustness campaign (in-process runs; local pool or Ray); "
                    "companion sweep --help for its options")
     p = sub.add_parser("bench", help="speed figures: controller, plant, lockstep, recording, link floor")
@@ -193,6 +195,9 @@ def main(argv: list[str] | None = None) -> int:
     if argv[:1] == ["compare"]:
         from companion.compare import main as compare_main
         return compare_main(argv[1:])
+    if argv[:1] == ["fidelity"]:
+        from companion.fidelity import main as fidelity_main
+        return fidelity_main(argv[1:])
     if argv[:1] == ["sweep"]:
         # harness runs both sides in one process, so it imports sitl: start it by its command
         # line (companion never imports sitl) and pass every argument through

@@ -1,0 +1,262 @@
+"""``companion fidelity``: the same flights on PX4 SIH and on the bundled SITL, side by side (glue).
+
+Each side flies (1) the companion's mission in attitude mode (``companion fly --mode attitude``,
+spiral-phase RMSE per axis against the FC's estimate and against ground truth) and (2) the
+OFFBOARD attitude probe of :mod:`companion.fidelity_probe` (roll/pitch/yaw steps, hover thrust,
+thrust → acceleration, latency). PX4 runs in real time on its own clock (``tools/px4/px4sitl.py``,
+in its own network namespace when root); the bundled SITL in lockstep. Without ``--peer`` the
+PX4 side is the recorded reference ``companion/data/fidelity/px4_sih.mcap``.
+
+JSON: ``{"peer": side, "sitl": side, "ratio": {...}}``; a side has ``rmse`` (``truth`` and
+``estimate``, per axis), ``steps`` (per axis: rise_s, overshoot, settling_s, latency_s, from
+truth when the side has it), ``steps_estimate``, ``hover_thrust``, ``thrust_gain``; ``ratio`` is
+SITL / PX4 for each figure (``x`` … ``yaw``, ``xyz``, ``roll_rise``, ``roll_overshoot``, …).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from companion.errors import CompanionError
+
+__all__ = ["main", "side_metrics", "compare", "REFERENCE"]
+
+REFERENCE = Path(__file__).parent / "data" / "fidelity" / "px4_sih.mcap"
+REPO = Path(__file__).resolve().parents[1]
+STEP_KEYS = ("rise_s", "overshoot", "settling_s", "latency_s")
+FLY_TIMEOUT_S = 600.0
+
+
+def _fly_cmd(scenario: str, log: Path, js: Path, connect: str | None) -> list[str]:
+    cmd = [sys.executable, "-m", "companion", "fly", "--scenario", scenario, "--mode", "attitude",
+           "--log", str(log), "--json", str(js), "--quiet"]
+    return cmd + (["--connect", connect, "--realtime"] if connect else ["--lockstep"])
+
+
+def _run_fly(cmd: list[str], what: str) -> None:
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [str(REPO), os.environ.get("PYTHONPATH")])))
+    r = subprocess.run(cmd, stdin=subprocess.DEVNULL, capture_output=True, text=True, env=env,
+                       timeout=FLY_TIMEOUT_S)
+    if r.returncode != 0:
+        tail = (r.stderr.strip() or r.stdout.strip()).splitlines()[-3:]
+        raise CompanionError(f"{what}: companion fly failed: {' | '.join(tail)}")
+
+
+def _sitl_side(scenario: str, seed: int | None, work: Path) -> dict:
+    """The bundled SITL in lockstep: the mission flight, then the probe (truth from its recording)."""
+    from companion.fidelity_data import attach_truth, spiral_from_recording
+    from companion.fidelity_probe import fly_probe
+    from companion.flight import _Sitl
+    from companion.link.client import MavlinkClient
+    from mavlink_defs.frames import euler_from_quat
+    from mavlink_defs.proc import free_udp_port
+    from mavlink_defs.scenario import load_scenario
+    log = work / "sitl-mission.mcap"
+    _run_fly(_fly_cmd(scenario, log, work / "sitl-mission.json", None), "our SITL")
+    sc = load_scenario(scenario)
+    port, rec = free_udp_port(), work / "sitl-probe.mcap"
+    client = MavlinkClient(f"udpin:127.0.0.1:{port}")
+    sitl = _Sitl(sc, port, True, sc.run.seed if seed is None else seed, str(rec))
+    try:
+        res = fly_probe(client)
+    finally:
+        client.close()
+        sitl.stop()
+    from mavlink_defs.recording.reader import iter_json
+    tt, qq = [], []
+    for t_ns, _, d in iter_json(rec, "/sitl/truth"):
+        tt.append(t_ns * 1e-9 - res["t_off"])
+        qq.append(euler_from_quat(d["q"]))        # NED/FRD, as the probe
+    probe = attach_truth(res["probe"], np.array(tt), np.array(qq))
+    return {"spiral": spiral_from_recording(log), "probe": probe, "events": res["events"],
+            "meta": {"peer": "bundled SITL", "scenario": scenario, "clock": "lockstep"}}
+
+
+def _px4_tools():
+    sys.path.insert(0, str(REPO))
+    try:
+        from tools.px4 import px4sitl
+    except ImportError as e:
+        raise CompanionError(f"--peer px4 needs tools/px4/px4sitl.py from the repository ({e})") from None
+    return px4sitl
+
+
+def _px4_side(px4_bin: str, scenario: str, work: Path) -> dict:
+    """PX4 SIH in real time: the mission flight, then the probe on a fresh PX4 (truth: HIL_STATE_QUATERNION)."""
+    from companion.fidelity_data import attach_truth, spiral_from_recording
+    from companion.fidelity_probe import fly_probe
+    from companion.link.client import MavlinkClient
+    px = _px4_tools()
+    ns = px.netns_available()
+    log = work / "px4-mission.mcap"
+    try:
+        with px.Px4Sitl(px4_bin, netns=ns, params=dict(px.DELIVERY_SIH_PARAMS)) as p:
+            px.prepare(p)
+            _run_fly(p.wrap(_fly_cmd(scenario, log, work / "px4-mission.json", p.url)), "PX4 SIH")
+        with px.Px4Sitl(px4_bin, netns=ns, params=dict(px.DELIVERY_SIH_PARAMS)) as p:
+            px.prepare(p)
+            with px.in_netns(p.ns_name):
+                client = MavlinkClient(p.url, target=(p.sysid, 1))
+            try:
+                res = fly_probe(client)
+            finally:
+                client.close()
+    except px.Px4Error as e:
+        raise CompanionError(str(e).splitlines()[0]) from None
+    probe = attach_truth(res["probe"], res["truth"]["t"], res["truth"]["euler"])
+    return {"spiral": spiral_from_recording(log), "probe": probe, "events": res["events"],
+            "meta": {"peer": "PX4 SIH", "px4_bin": str(px4_bin), "scenario": scenario, "clock": "real time",
+                     "sih_params": px.DELIVERY_SIH_PARAMS, "netns": ns}}
+
+
+def _finite(x):
+    return x if isinstance(x, (int, float)) and math.isfinite(x) else None
+
+
+def side_metrics(side: dict) -> dict:
+    """The figures of one side (see the module docstring); non-finite values are None."""
+    from companion.fidelity_metrics import probe_metrics, spiral_rmse
+    has_truth = bool(np.any(np.isfinite(np.asarray(side["probe"]["euler_true"], dtype=float))))
+    est = probe_metrics(side["probe"], side["events"], "euler")
+    tru = probe_metrics(side["probe"], side["events"], "euler_true") if has_truth else None
+    steps = tru or est
+    clean = lambda d: {ax: {k: _finite(v[k]) for k in STEP_KEYS} for ax, v in d.items() if ax in  # noqa: E731
+                       ("roll", "pitch", "yaw")}
+    rm_t, rm_e = spiral_rmse(side["spiral"], truth=True), spiral_rmse(side["spiral"], truth=False)
+    return {"meta": side.get("meta", {}), "steps_source": "truth" if tru else "estimate",
+            "rmse": {"truth": {k: _finite(v) for k, v in rm_t.items()},
+                     "estimate": {k: _finite(v) for k, v in rm_e.items()}},
+            "steps": clean(steps), "steps_estimate": clean(est),
+            "hover_thrust": _finite(est["hover_thrust"]),
+            "thrust_gain": _finite(est["thrust_map"]["thrust_gain"]),
+            "thrust_points": est["thrust_map"]["points"]}
+
+
+def _ratio(a, b):
+    return a / b if a is not None and b not in (None, 0) else None
+
+
+def compare(peer: dict, sitl: dict) -> dict:
+    """``{"peer", "sitl", "ratio"}``: ratio = SITL / PX4 (truth RMSE when both sides have truth)."""
+    ratio = {}
+    src = "truth" if peer["rmse"]["truth"] and sitl["rmse"]["truth"] else "estimate"
+    for k in ("x", "y", "z", "roll", "pitch", "yaw", "xyz"):
+        ratio[k] = _ratio(sitl["rmse"][src].get(k), peer["rmse"][src].get(k))
+    for ax in ("roll", "pitch", "yaw"):
+        for k in STEP_KEYS:
+            ratio[f"{ax}_{k.removesuffix('_s')}"] = _ratio(sitl["steps"][ax][k], peer["steps"][ax][k])
+    for k in ("hover_thrust", "thrust_gain"):
+        ratio[k] = _ratio(sitl[k], peer[k])
+    return {"peer": peer, "sitl": sitl, "ratio": ratio, "rmse_source": src}
+
+
+def _fmt(v, unit: str = "") -> str:
+    if v is None:
+        return "—"
+    return f"{v * 100:.1f} cm" if unit == "cm" else (f"{v:.3f}{unit}" if abs(v) < 100 else f"{v:.0f}{unit}")
+
+
+def format_tables(res: dict) -> str:
+    """Side-by-side text tables: spiral RMSE (truth and estimate), steps, thrust."""
+    p, s, r = res["peer"], res["sitl"], res["ratio"]
+    lines = [f"{'':24s} {'PX4 SIH':>12s} {'our SITL':>12s} {'SITL/PX4':>9s}"]
+    for src in ("truth", "estimate"):
+        lines.append(f"spiral RMSE vs reference, {src}")
+        for k in ("x", "y", "z", "xyz", "roll", "pitch", "yaw"):
+            u = "cm" if k in ("x", "y", "z", "xyz") else " rad"
+            rr = _ratio(s["rmse"][src].get(k), p["rmse"][src].get(k))
+            lines.append(f"  {k:22s} {_fmt(p['rmse'][src].get(k), u):>12s} {_fmt(s['rmse'][src].get(k), u):>12s} "
+                         f"{_fmt(rr):>9s}")
+    lines.append(f"attitude steps (PX4: {p['steps_source']}, SITL: {s['steps_source']})")
+    for ax in ("roll", "pitch", "yaw"):
+        for k in STEP_KEYS:
+            key = f"{ax}_{k.removesuffix('_s')}"
+            lines.append(f"  {key:22s} {_fmt(p['steps'][ax][k]):>12s} {_fmt(s['steps'][ax][k]):>12s} "
+                         f"{_fmt(r[key]):>9s}")
+    lines.append("thrust")
+    lines.append(f"  {'hover thrust [0..1]':22s} {_fmt(p['hover_thrust']):>12s} {_fmt(s['hover_thrust']):>12s} "
+                 f"{_fmt(r['hover_thrust']):>9s}")
+    lines.append(f"  {'d(a_up)/d(thrust) m/s²':22s} {_fmt(p['thrust_gain']):>12s} {_fmt(s['thrust_gain']):>12s} "
+                 f"{_fmt(r['thrust_gain']):>9s}")
+    return "\n".join(lines)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="companion fidelity", description=__doc__.split("\n\n")[0],
+                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    ap.add_argument("--peer", choices=("px4",), default=None,
+                    help="fly PX4 SIH live (default: the recorded PX4 reference)")
+    ap.add_argument("--px4-bin", default=os.environ.get("PX4_SITL_BIN"), metavar="PATH",
+                    help="PX4 SITL binary for --peer px4 (default $PX4_SITL_BIN)")
+    ap.add_argument("--scenario", default=None,
+                    help="our side's scenario (default: px4_sih if bundled, else delivery)")
+    ap.add_argument("--reference", default=str(REFERENCE), metavar="MCAP", help="recorded PX4 side")
+    ap.add_argument("--save-reference", default=None, metavar="MCAP",
+                    help="with --peer px4: write the PX4 side as a new reference")
+    ap.add_argument("--seed", type=int, default=None, help="our SITL's seed (default: the scenario's)")
+    ap.add_argument("--json", dest="json_path", default=None, metavar="PATH")
+    ap.add_argument("--out", default=None, metavar="DIR", help="write PNG figures here")
+    return ap
+
+
+def _default_scenario() -> str:
+    from mavlink_defs.config import ConfigError
+    from mavlink_defs.scenario import load_scenario
+    try:
+        load_scenario("px4_sih")
+        return "px4_sih"
+    except (ConfigError, OSError, ValueError):
+        return "delivery"
+
+
+def run(args) -> dict:
+    """Both sides, their figures and the comparison (see the module docstring)."""
+    from companion.fidelity_data import load_side, save_side
+    scenario = args.scenario or _default_scenario()
+    with tempfile.TemporaryDirectory(prefix="fidelity-") as tmp:
+        work = Path(tmp)
+        if args.peer == "px4":
+            if not args.px4_bin:
+                raise CompanionError("--peer px4 needs --px4-bin PATH (or $PX4_SITL_BIN)")
+            peer = _px4_side(args.px4_bin, scenario, work)
+            if args.save_reference:
+                save_side(args.save_reference, peer)
+        else:
+            peer = load_side(args.reference)
+        sitl = _sitl_side(scenario, args.seed, work)
+    metrics = {"peer": side_metrics(peer), "sitl": side_metrics(sitl)}
+    res = compare(metrics["peer"], metrics["sitl"])
+    res["scenario"] = scenario
+    res["peer_source"] = "live" if args.peer else str(args.reference)
+    if args.out:
+        from companion.fidelity_plot import figures
+        res["figures"] = [str(f) for f in figures({"peer": peer, "sitl": sitl}, metrics, args.out)]
+    return res
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    from mavlink_defs.config import ConfigError
+    from mavlink_defs.recording.errors import RecordingError
+    try:
+        res = run(args)
+    except (CompanionError, ConfigError, RecordingError, OSError, ValueError, subprocess.TimeoutExpired) as e:
+        print(f"companion fidelity: {e}", file=sys.stderr)
+        return 1
+    print(f"fidelity: {res['scenario']} on our SITL (lockstep) vs PX4 SIH ({res['peer_source']})")
+    print(format_tables(res))
+    for f in res.get("figures", []):
+        print(f"figure: {f}")
+    if args.json_path:
+        from companion.cli import _write_json_atomic
+        _write_json_atomic(args.json_path, res)
+    return 0
