@@ -16,7 +16,6 @@ SITL / PX4 for each figure (``x`` … ``yaw``, ``xyz``, ``roll_rise``, ``roll_ov
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import os
 import subprocess
@@ -28,56 +27,85 @@ import numpy as np
 
 from companion.errors import CompanionError
 
-__all__ = ["main", "side_metrics", "compare", "REFERENCE"]
+__all__ = ["REFERENCE", "compare", "main", "side_metrics"]
 
 REFERENCE = Path(__file__).parent / "data" / "fidelity" / "px4_sih.mcap"
 REPO = Path(__file__).resolve().parents[1]
 STEP_KEYS = ("rise_s", "overshoot", "settling_s", "latency_s")
 FLY_TIMEOUT_S = 600.0
+SITL_START_TIMEOUT_S = 300.0    # s of wall time for the bundled SITL's first heartbeat
 
 
-def _fly_cmd(scenario: str, log: Path, js: Path, connect: str | None) -> list[str]:
+def _fly_cmd(scenario: str, log: Path, js: Path, connect: str, realtime: bool) -> list[str]:
+    """``companion fly`` in attitude mode against ``connect`` (a lockstep SITL paces itself)."""
     cmd = [sys.executable, "-m", "companion", "fly", "--scenario", scenario, "--mode", "attitude",
            "--log", str(log), "--json", str(js), "--quiet"]
-    return cmd + (["--connect", connect, "--realtime"] if connect else ["--lockstep"])
+    return cmd + ["--connect", connect] + (["--realtime"] if realtime else [])
 
 
 def _run_fly(cmd: list[str], what: str) -> None:
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [str(REPO), os.environ.get("PYTHONPATH")])))
-    r = subprocess.run(cmd, stdin=subprocess.DEVNULL, capture_output=True, text=True, env=env,
+    r = subprocess.run(cmd, stdin=subprocess.DEVNULL, capture_output=True, text=True, env=env, check=False,
                        timeout=FLY_TIMEOUT_S)
     if r.returncode != 0:
         tail = (r.stderr.strip() or r.stdout.strip()).splitlines()[-3:]
         raise CompanionError(f"{what}: companion fly failed: {' | '.join(tail)}")
 
 
+def _start_sitl(sc, seed: int | None, record: Path):
+    """The bundled SITL in lockstep on a free port, once its heartbeat arrives (bounded, clear message).
+
+    Started here rather than by ``companion fly`` so that a slow start (its kernels compile at
+    import; minutes on a loaded machine) is waited for as long as ``SITL_START_TIMEOUT_S``.
+    """
+    import time
+
+    from companion.flight import _Sitl
+    from mavlink_defs.mav import connect
+    from mavlink_defs.proc import free_udp_port
+    port = free_udp_port()
+    conn = connect(f"udpin:127.0.0.1:{port}")
+    sitl = _Sitl(sc, port, True, sc.run.seed if seed is None else seed, str(record))
+    deadline = time.monotonic() + SITL_START_TIMEOUT_S
+    try:
+        while conn.recv_match(type="HEARTBEAT", blocking=True, timeout=0.5) is None:
+            if not sitl.alive() or time.monotonic() > deadline:
+                sitl.stop()
+                last = (sitl.stderr_text().strip().splitlines() or ["no heartbeat"])[-1]
+                raise CompanionError(f"our SITL did not start within {SITL_START_TIMEOUT_S:.0f} s: {last}")
+    finally:
+        conn.close()
+    return sitl, f"udpin:127.0.0.1:{port}"
+
+
 def _sitl_side(scenario: str, seed: int | None, work: Path) -> dict:
-    """The bundled SITL in lockstep: the mission flight, then the probe (truth from its recording)."""
+    """The bundled SITL in lockstep: the mission flight, then the probe (truth from its recordings)."""
     from companion.fidelity_data import attach_truth, spiral_from_recording
     from companion.fidelity_probe import fly_probe
-    from companion.flight import _Sitl
     from companion.link.client import MavlinkClient
     from mavlink_defs.frames import euler_from_quat
-    from mavlink_defs.proc import free_udp_port
+    from mavlink_defs.recording.reader import iter_json
     from mavlink_defs.scenario import load_scenario
-    log = work / "sitl-mission.mcap"
-    _run_fly(_fly_cmd(scenario, log, work / "sitl-mission.json", None), "our SITL")
     sc = load_scenario(scenario)
-    port, rec = free_udp_port(), work / "sitl-probe.mcap"
-    client = MavlinkClient(f"udpin:127.0.0.1:{port}")
-    sitl = _Sitl(sc, port, True, sc.run.seed if seed is None else seed, str(rec))
+    log, truth_log, probe_log = work / "sitl-mission.mcap", work / "sitl-mission-truth.mcap", work / "sitl-probe.mcap"
+    sitl, url = _start_sitl(sc, seed, truth_log)
+    try:
+        _run_fly(_fly_cmd(scenario, log, work / "sitl-mission.json", url, False), "our SITL")
+    finally:
+        sitl.stop()
+    sitl, url = _start_sitl(sc, seed, probe_log)
+    client = MavlinkClient(url)
     try:
         res = fly_probe(client)
     finally:
         client.close()
         sitl.stop()
-    from mavlink_defs.recording.reader import iter_json
     tt, qq = [], []
-    for t_ns, _, d in iter_json(rec, "/sitl/truth"):
+    for t_ns, _, d in iter_json(probe_log, "/sitl/truth"):
         tt.append(t_ns * 1e-9 - res["t_off"])
         qq.append(euler_from_quat(d["q"]))        # NED/FRD, as the probe
     probe = attach_truth(res["probe"], np.array(tt), np.array(qq))
-    return {"spiral": spiral_from_recording(log), "probe": probe, "events": res["events"],
+    return {"spiral": spiral_from_recording(log, truth_log), "probe": probe, "events": res["events"],
             "meta": {"peer": "bundled SITL", "scenario": scenario, "clock": "lockstep"}}
 
 
@@ -101,7 +129,7 @@ def _px4_side(px4_bin: str, scenario: str, work: Path) -> dict:
     try:
         with px.Px4Sitl(px4_bin, netns=ns, params=dict(px.DELIVERY_SIH_PARAMS)) as p:
             px.prepare(p)
-            _run_fly(p.wrap(_fly_cmd(scenario, log, work / "px4-mission.json", p.url)), "PX4 SIH")
+            _run_fly(p.wrap(_fly_cmd(scenario, log, work / "px4-mission.json", p.url, True)), "PX4 SIH")
         with px.Px4Sitl(px4_bin, netns=ns, params=dict(px.DELIVERY_SIH_PARAMS)) as p:
             px.prepare(p)
             with px.in_netns(p.ns_name):
@@ -129,7 +157,7 @@ def side_metrics(side: dict) -> dict:
     est = probe_metrics(side["probe"], side["events"], "euler")
     tru = probe_metrics(side["probe"], side["events"], "euler_true") if has_truth else None
     steps = tru or est
-    clean = lambda d: {ax: {k: _finite(v[k]) for k in STEP_KEYS} for ax, v in d.items() if ax in  # noqa: E731
+    clean = lambda d: {ax: {k: _finite(v[k]) for k in STEP_KEYS} for ax, v in d.items() if ax in
                        ("roll", "pitch", "yaw")}
     rm_t, rm_e = spiral_rmse(side["spiral"], truth=True), spiral_rmse(side["spiral"], truth=False)
     return {"meta": side.get("meta", {}), "steps_source": "truth" if tru else "estimate",

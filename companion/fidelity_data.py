@@ -21,8 +21,14 @@ import numpy as np
 from companion.errors import CompanionError
 from mavlink_defs.frames import enu_from_ned, euler_from_quat, q_enu_flu_from_ned_frd
 
-__all__ = ["spiral_from_recording", "truth_from_sitl_recording", "attach_truth", "save_side", "load_side",
-           "ned_from_geodetic"]
+__all__ = [
+    "attach_truth",
+    "load_side",
+    "ned_from_geodetic",
+    "save_side",
+    "spiral_from_recording",
+    "truth_from_sitl_recording",
+]
 
 EARTH_RADIUS_M = 6371000.0      # PX4's CONSTANTS_RADIUS_OF_EARTH (lib/geo)
 SPIRAL_KEYS = ("t", "p", "p_d", "euler", "euler_d", "p_true", "euler_true")
@@ -58,34 +64,47 @@ def truth_from_sitl_recording(path: str | Path) -> tuple[np.ndarray, np.ndarray,
 
 
 def _truth_from_hil(path: str | Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(t, p ENU, euler ENU/FLU) from PX4's HIL_STATE_QUATERNION in a companion recording."""
+    """(t, p ENU, euler ENU/FLU) from PX4's HIL_STATE_QUATERNION in a companion recording.
+
+    PX4 leaves its ``time_usec`` at 0: the time is the log time (the FC time of the last state the
+    companion had, ≤ one state period early). Position: geodetic truth projected about the last
+    HOME_POSITION's geodetic point and shifted by its local x, y, z, i.e. into EKF2's local frame.
+    """
     from mavlink_defs.recording.reader import iter_json
-    origin = None
-    for _, _, d in iter_json(path, "/mavlink/sitl/GPS_GLOBAL_ORIGIN"):
-        origin = (d["latitude"] * 1e-7, d["longitude"] * 1e-7, d["altitude"] * 1e-3)
-    rows = [d for _, _, d in iter_json(path, "/mavlink/sitl/HIL_STATE_QUATERNION")]
-    if origin is None or not rows:
+    home = None
+    for _, _, d in iter_json(path, "/mavlink/sitl/HOME_POSITION"):
+        home = d
+    rows = [(t_ns, d) for t_ns, _, d in iter_json(path, "/mavlink/sitl/HIL_STATE_QUATERNION")]
+    if home is None or not rows:
         return np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3))
-    t = np.array([r["time_usec"] * 1e-6 for r in rows])
-    ned = ned_from_geodetic(np.array([r["lat"] * 1e-7 for r in rows]), np.array([r["lon"] * 1e-7 for r in rows]),
-                            np.array([r["alt"] * 1e-3 for r in rows]), origin)
+    t = np.array([t_ns * 1e-9 for t_ns, _ in rows])
+    origin = (home["latitude"] * 1e-7, home["longitude"] * 1e-7, home["altitude"] * 1e-3)
+    ned = ned_from_geodetic(np.array([r["lat"] * 1e-7 for _, r in rows]),
+                            np.array([r["lon"] * 1e-7 for _, r in rows]),
+                            np.array([r["alt"] * 1e-3 for _, r in rows]), origin)
+    ned = ned + np.array([home["x"], home["y"], home["z"]])
     p = np.array([enu_from_ned(v) for v in ned])
-    e = np.array([euler_from_quat(q_enu_flu_from_ned_frd(r["attitude_quaternion"])) for r in rows])
+    e = np.array([euler_from_quat(q_enu_flu_from_ned_frd(r["attitude_quaternion"])) for _, r in rows])
     return t, p, e
 
 
-def spiral_from_recording(path: str | Path) -> dict:
-    """The spiral phase of a companion flight recording, with ground truth where the file has it."""
-    from companion.report import load_samples
-    from mavlink_defs.recording.reader import topics
-    s = load_samples(path)
-    sel = s["phase"] == "spiral"
-    if not np.any(sel):
-        raise CompanionError(f"{path}: the flight has no spiral phase")
-    out = {k: s[k][sel] for k in ("t", "p", "p_d", "euler", "euler_d")}
-    tt, tp, te = truth_from_sitl_recording(path) if "/sitl/truth" in topics(path) else _truth_from_hil(path)
-    out["p_true"] = _interp(out["t"], tt, tp)
-    out["euler_true"] = _interp(out["t"], tt, te, angles=True)
+def spiral_from_recording(path: str | Path, truth_path: str | Path | None = None) -> dict:
+    """The spiral phase of a companion flight recording, with ground truth where there is one.
+
+    Truth: ``/sitl/truth`` of ``truth_path`` (the bundled SITL's recording) or of ``path``, else
+    PX4's HIL_STATE_QUATERNION in ``path``. ``t`` is the companion's flight time; truth is
+    matched on the samples' log time (FC time).
+    """
+    from mavlink_defs.recording.reader import iter_json, topics
+    rows = [(t_ns, d) for t_ns, _, d in iter_json(path, "/companion/sample") if d["phase"] == "spiral"]
+    if not rows:
+        raise CompanionError(f"{path}: no spiral phase in /companion/sample (not a mission flight recording)")
+    out = {k: np.array([d[k] for _, d in rows], dtype=float) for k in ("t", "p", "p_d", "euler", "euler_d")}
+    t_fc = np.array([t_ns * 1e-9 for t_ns, _ in rows])
+    tp_path = truth_path or path
+    tt, tp, te = (truth_from_sitl_recording(tp_path) if "/sitl/truth" in topics(tp_path) else _truth_from_hil(path))
+    out["p_true"] = _interp(t_fc, tt, tp)
+    out["euler_true"] = _interp(t_fc, tt, te, angles=True)
     return out
 
 
@@ -112,7 +131,7 @@ def save_side(path: str | Path, side: dict) -> Path:
         for topic, keys in (("spiral", SPIRAL_KEYS), ("probe", PROBE_KEYS)):
             for r in _rows(side[topic], keys):
                 rec.json(f"/fidelity/{topic}", f"fidelity.{topic}", {"type": "object"}, r,
-                         int(round((r["t"] + 1000.0) * 1e9)))     # +1000 s: log times stay positive
+                         round((r["t"] + 1000.0) * 1e9))     # +1000 s: log times stay positive
     return path
 
 

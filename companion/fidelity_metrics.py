@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["step_response", "probe_metrics", "spiral_rmse", "wrap_pi", "AXES", "EULER"]
+__all__ = ["AXES", "EULER", "probe_metrics", "spiral_rmse", "step_response", "wrap_pi"]
 
 AXES = ("x", "y", "z")
 EULER = ("roll", "pitch", "yaw")

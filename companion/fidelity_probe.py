@@ -23,7 +23,7 @@ from mavlink_defs.frames import euler_from_quat, quat_from_euler
 from mavlink_defs.mav import mav
 from mavlink_defs.px4_modes import MainMode
 
-__all__ = ["ProbePlan", "PLAN", "fly_probe", "schedule"]
+__all__ = ["PLAN", "ProbePlan", "fly_probe", "schedule"]
 
 G = 9.80665                       # m/s²
 
@@ -132,9 +132,9 @@ class _Rows:
         self.truth: dict[str, list] = {k: [] for k in ("t", "euler", "lat", "lon", "alt")}
         self.origin: tuple | None = None
 
-    def truth_msg(self, m) -> None:
-        """HIL_STATE_QUATERNION: PX4 SIH's ground truth (lat/lon 1e-7 deg, alt mm)."""
-        self.truth["t"].append(m.time_usec * 1e-6)
+    def truth_msg(self, m, t_fc: float) -> None:
+        """HIL_STATE_QUATERNION: PX4 SIH's ground truth (lat/lon 1e-7 deg, alt mm) at FC time ``t_fc``."""
+        self.truth["t"].append(t_fc)
         self.truth["euler"].append([float(x) for x in euler_from_quat(m.attitude_quaternion)])
         self.truth["lat"].append(m.lat * 1e-7)
         self.truth["lon"].append(m.lon * 1e-7)
@@ -184,14 +184,15 @@ def fly_probe(client: MavlinkClient, plan: ProbePlan = PLAN, wall_timeout_s: flo
             continue
         for m in client.poll():
             mid = m.get_msgId()
-            if mid == mav.MAVLINK_MSG_ID_HIL_STATE_QUATERNION:
-                rows.truth_msg(m)
+            if mid == mav.MAVLINK_MSG_ID_HIL_STATE_QUATERNION and "t_fc" in st:
+                # PX4 leaves time_usec at 0: FC time of the last state + wall time since it arrived
+                rows.truth_msg(m, st["t_fc"] + time.monotonic() - st["wall"])
             elif mid == mav.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN:
                 rows.origin = (m.latitude * 1e-7, m.longitude * 1e-7, m.altitude * 1e-3)
             elif mid == mav.MAVLINK_MSG_ID_ODOMETRY:
                 last_state = time.monotonic()
                 s = _state(m)
-                st.update(p=s["p"], v=s["v"])
+                st.update(p=s["p"], v=s["v"], t_fc=s["t"], wall=last_state)
                 if t_off is None:
                     st["yaw0"], st["p0"], st["hover_frozen"] = s["euler"][2], s["p"], plan.hover_guess
                     if _handshake(client, s["t"], hs):

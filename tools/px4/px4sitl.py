@@ -32,7 +32,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-__all__ = ["Px4Sitl", "Px4Error", "DELIVERY_SIH_PARAMS", "in_netns", "netns_available"]
+__all__ = ["DELIVERY_SIH_PARAMS", "Px4Error", "Px4Sitl", "in_netns", "netns_available"]
 
 # SIH set to the project's delivery vehicle (DESIGN §4; /work/shared/px4-reference/README.md)
 DELIVERY_SIH_PARAMS: dict[str, float] = {
@@ -122,7 +122,7 @@ class Px4Sitl:
         """A command line that runs ``cmd`` where PX4's ports are (inside its namespace)."""
         return ["ip", "netns", "exec", self.ns_name, *cmd] if self.ns_name else list(cmd)
 
-    def start(self) -> "Px4Sitl":
+    def start(self) -> Px4Sitl:
         """Start PX4 headless; raise Px4Error if the binary or its ROMFS is missing."""
         binary = Path(self.binary).resolve()
         etc = binary.parent.parent / "etc"
@@ -142,7 +142,7 @@ class Px4Sitl:
                              'mount -t tmpfs tmpfs /tmp && exec "$@"', "sh", *px4])
         else:
             cmd = px4[:1] + ["-i", str(self.instance)] + px4[1:]
-        self._log = open(Path(self.workdir) / "px4.log", "wb")
+        self._log = open(Path(self.workdir) / "px4.log", "wb")  # noqa: SIM115  (open while PX4 runs)
         self.proc = subprocess.Popen(cmd, cwd=self.workdir, env=env, stdin=subprocess.DEVNULL,
                                      stdout=self._log, stderr=subprocess.STDOUT)
         return self
@@ -182,7 +182,7 @@ class Px4Sitl:
             shutil.rmtree(self.workdir, ignore_errors=True)
         return rc
 
-    def __enter__(self) -> "Px4Sitl":
+    def __enter__(self) -> Px4Sitl:  # noqa: PYI034
         return self.start()
 
     def __exit__(self, *exc) -> None:

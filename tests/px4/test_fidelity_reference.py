@@ -1,0 +1,61 @@
+"""``companion fidelity`` against the recorded PX4 reference (no PX4 needed: runs in CI)."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from companion.fidelity import REFERENCE, side_metrics
+from companion.fidelity_data import load_side
+
+pytestmark = pytest.mark.integration
+REPO = Path(__file__).resolve().parents[2]
+
+
+def _cli(*args, timeout=900):
+    return subprocess.run([sys.executable, "-m", "companion", "fidelity", *args], capture_output=True, text=True, check=False,
+                          timeout=timeout, env=dict(os.environ, PYTHONPATH=str(REPO)))
+
+
+def test_reference_is_small_and_has_both_flights_with_truth():
+    assert REFERENCE.stat().st_size < 3_000_000
+    ref = load_side(REFERENCE)
+    m = side_metrics(ref)
+    assert ref["meta"]["peer"] == "PX4 SIH"
+    assert m["steps_source"] == "truth"                     # HIL_STATE_QUATERNION was recorded
+    assert all(m["rmse"]["truth"][a] is not None for a in ("x", "y", "z", "roll", "pitch", "yaw"))
+    assert all(m["steps"][a]["rise_s"] > 0 for a in ("roll", "pitch", "yaw"))
+    assert 0.2 < m["hover_thrust"] < 0.8 and m["thrust_gain"] > 5.0
+
+
+def test_fidelity_against_the_recorded_reference(tmp_path):
+    # WHEN our SITL flies the mission and the probe, compared with the recorded PX4 side
+    js, out = tmp_path / "fid.json", tmp_path / "figs"
+    r = _cli("--scenario", "delivery", "--json", str(js), "--out", str(out))
+    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
+    res = json.loads(js.read_text())
+    # THEN the PX4 side is exactly the reference's figures, ours are measured, ratios are SITL / PX4
+    assert res["peer"]["rmse"] == side_metrics(load_side(REFERENCE))["rmse"]
+    s, p, ratio = res["sitl"], res["peer"], res["ratio"]
+    assert s["steps_source"] == "truth" and s["rmse"]["truth"]["x"] is not None
+    for k in ("x", "y", "z", "roll_rise", "pitch_rise", "yaw_rise", "roll_latency", "hover_thrust", "thrust_gain"):
+        assert ratio[k] is not None and math.isfinite(ratio[k]), k
+    assert ratio["x"] == pytest.approx(s["rmse"]["truth"]["x"] / p["rmse"]["truth"]["x"])
+    assert ratio["roll_rise"] == pytest.approx(s["steps"]["roll"]["rise_s"] / p["steps"]["roll"]["rise_s"])
+    assert {Path(f).name for f in res["figures"]} == {"fidelity_spiral_errors.png", "fidelity_steps.png",
+                                                      "fidelity_thrust_map.png"}
+    assert "spiral RMSE vs reference, truth" in r.stdout
+
+
+def test_bad_reference_is_a_one_line_error(tmp_path):
+    bad = tmp_path / "not.mcap"
+    bad.write_bytes(b"nothing")
+    r = _cli("--reference", str(bad), "--scenario", "delivery", timeout=120)
+    assert r.returncode == 1
+    assert r.stderr.startswith("companion fidelity:") and "Traceback" not in r.stderr
