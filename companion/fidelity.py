@@ -61,10 +61,10 @@ def _start_sitl(sc, seed: int | None, record: Path):
     import time
 
     from companion.flight import _Sitl
-    from mavlink_defs.mav import connect
+    from mavlink_defs.mav import connect, mav
     from mavlink_defs.proc import free_udp_port
     port = free_udp_port()
-    conn = connect(f"udpin:127.0.0.1:{port}")
+    conn = connect(f"udpin:127.0.0.1:{port}", source_system=1, source_component=mav.MAV_COMP_ID_ONBOARD_COMPUTER)
     sitl = _Sitl(sc, port, True, sc.run.seed if seed is None else seed, str(record))
     deadline = time.monotonic() + SITL_START_TIMEOUT_S
     try:

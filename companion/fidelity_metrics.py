@@ -46,7 +46,7 @@ def _first_cross(t: np.ndarray, y: np.ndarray, level: float) -> float:
 def step_response(t: np.ndarray, y: np.ndarray, t0: float, t1: float, amp: float) -> dict:
     """Rise time, overshoot, settling time and latency of ``y`` for a step of ``amp`` at ``t0``.
 
-    The response is normalised by the commanded step (y(t0) → 0, y(t0) + amp → 1).
+    Normalised: y before t0 (its mean over the last 50 ms) → 0, that + ``amp`` → 1.
     """
     sel = (t >= t0 - 0.05) & (t < t1)
     ts, ys = t[sel], y[sel]
@@ -83,15 +83,28 @@ def _thrust_map(t: np.ndarray, v_up: np.ndarray, events: list[dict], hover: floa
 def probe_metrics(probe: dict, events: list[dict], source: str = "euler") -> dict:
     """Step metrics per axis, hover thrust and thrust map from a probe run.
 
-    ``source`` is ``"euler"`` (the FC's estimate) or ``"euler_true"`` (ground truth).
+    ``source`` is ``"euler"`` (the FC's estimate) or ``"euler_true"`` (ground truth). The step
+    asked for is the command during the step minus the *estimated* attitude before it (what the
+    FC's attitude loop sees), for both sources: truth and estimate differ by the estimator's bias.
     """
     t = np.asarray(probe["t"], dtype=float)
-    eul = np.asarray(probe[source], dtype=float)
-    eul = np.column_stack([eul[:, 0], eul[:, 1], np.unwrap(eul[:, 2])])
+    unwrap = lambda a: np.column_stack([a[:, 0], a[:, 1], np.unwrap(a[:, 2])])  # noqa: E731
+    eul = unwrap(np.asarray(probe[source], dtype=float))
+    est = unwrap(np.asarray(probe["euler"], dtype=float))
     out: dict = {}
+    cmd = np.asarray(probe["cmd"], dtype=float)
+    cmd = np.column_stack([cmd[:, 0], cmd[:, 1], np.unwrap(cmd[:, 2])])
     for e in events:
         if e["axis"] in EULER and not e["name"].endswith("_back"):
-            out[e["axis"]] = step_response(t, eul[:, EULER.index(e["axis"])], e["t0"], e["t1"], e["amp"])
+            i = EULER.index(e["axis"])
+            during = (t >= e["t0"]) & (t < e["t1"])
+            before = (t >= e["t0"] - 0.05) & (t < e["t0"])
+            if not np.any(during) or not np.any(before):
+                continue
+            target, y0 = float(np.median(cmd[during, i])), float(np.mean(est[before, i]))
+            if i == 2:       # unwrapped yaw: bring the command onto the estimate's branch
+                target += 2 * np.pi * np.round((y0 - target) / (2 * np.pi))
+            out[e["axis"]] = step_response(t, eul[:, i], e["t0"], e["t1"], target - y0)
     first = min(e["t0"] for e in events)
     win = (t >= first - HOVER_WINDOW_S) & (t < first)
     hover = float(np.mean(np.asarray(probe["thrust"])[win]))

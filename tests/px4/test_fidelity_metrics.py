@@ -53,8 +53,10 @@ def _probe(thrust_gain=20.0, hover=0.5):
         sel = (t >= e["t0"]) & (t < e["t1"])
         vz[sel] = -thrust_gain * e["amp"] * (t[sel] - e["t0"])     # NED: up is −z
     thrust = np.full(len(t), hover)
+    cmd = np.zeros((len(t), 3))
+    cmd[(t >= 8.0) & (t < 9.0), 0] = 0.1
     return {"t": t, "phase": ["x"] * len(t), "p": np.zeros((len(t), 3)), "v": np.column_stack([0 * t, 0 * t, vz]),
-            "euler": eul, "euler_true": eul, "cmd": np.zeros((len(t), 3)), "thrust": thrust}, events
+            "euler": eul, "euler_true": eul, "cmd": cmd, "thrust": thrust}, events
 
 
 def test_probe_metrics_hover_thrust_and_thrust_gain():
