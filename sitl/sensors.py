@@ -1,8 +1,10 @@
 """Truth + seeded noise → what a PX4 EKF reports (position, velocity, attitude, rates, specific force).
 
-White Gaussian noise with the scenario's declared standard deviations (``[sitl.sensors]``);
-attitude noise is a small rotation δθ ~ N(0, σ²I) applied in the body frame, q ⊗ exp(δθ/2).
-``noiseless = true`` returns the truth unchanged (and draws nothing).
+``model = "white"``: white Gaussian noise with the scenario's declared standard deviations
+(``[sitl.sensors]``) on every step. ``model = "ekf2_sih"``: SIH's IMU and GNSS noise and an
+EKF2-like position/velocity filter (``sitl.ekf_output``), updated at the IMU rate and held between.
+Attitude noise (both models) is a small rotation δθ ~ N(0, σ²I) applied in the body frame,
+q ⊗ exp(δθ/2). ``noiseless = true`` returns the truth unchanged (and draws nothing).
 """
 
 from __future__ import annotations
@@ -12,6 +14,17 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
+
+from sitl.ekf_output import (
+    EKF2_PREDICT_S,
+    AxisKalman,
+    OutputPredictor,
+    gnss_observation_std,
+    is_due,
+    qmul,
+    rotate_frd_to_ned,
+    tilt_quaternion,
+)
 
 __all__ = ["Estimate", "SensorModel"]
 
@@ -49,38 +62,121 @@ class SensorModel:
         self._rng = rng
         self._noise: list = []
         self._k = 0
+        self._ekf = _Ekf2Sih(cfg) if cfg.model == "ekf2_sih" and not self.noiseless else None
 
-    def _draw(self) -> list:
+    def _draw(self, n: int = 15) -> list:
         k = self._k
-        if k + 15 > len(self._noise):
+        if k + n > len(self._noise):
             self._noise = self._rng.standard_normal(15 * self._BLOCK).tolist()
             k = 0
-        self._k = k + 15
-        return self._noise[k:k + 15]
+        self._k = k + n
+        return self._noise[k:k + n]
 
     def measure(self, t: float, p, v, q, w, a, on_ground: bool) -> Estimate:
         """Truth tuples (p NED, v NED, q FRD→NED, ω FRD, specific force FRD) → ``Estimate``.
 
         The five arrays are views of one freshly allocated (16,) array (one allocation per call).
+        ``Estimate.t`` is the time of the sample it holds (``ekf2_sih``: the last IMU sample).
         """
         if self.noiseless:
             buf = np.array((*p, *v, *q, *w, *a), dtype=float)
+        elif self._ekf is not None:
+            buf = self._ekf.measure(t, p, v, q, w, a, self._draw)
+            t = self._ekf.t_sample          # a held estimate keeps its sample's time (new sample ⇔ new t)
         else:
             n = self._draw()
-            sp, sv, sa, sg, sf = self._sp, self._sv, self._sa, self._sg, self._sf
-            qw, qx, qy, qz = q
-            ex, ey, ez = 0.5 * sa * n[6], 0.5 * sa * n[7], 0.5 * sa * n[8]
-            # q ⊗ (1, δθ/2), then normalise (δθ ≪ 1)
-            rw = qw - qx * ex - qy * ey - qz * ez
-            rx = qw * ex + qx + qy * ez - qz * ey
-            ry = qw * ey - qx * ez + qy + qz * ex
-            rz = qw * ez + qx * ey - qy * ex + qz
-            s = 1.0 / math.sqrt(rw * rw + rx * rx + ry * ry + rz * rz)
-            if rw < 0.0:
-                s = -s
+            sp, sv, sg, sf = self._sp, self._sv, self._sg, self._sf
+            rw, rx, ry, rz = _perturb(q, self._sa, n[6], n[7], n[8])
             buf = np.array((p[0] + sp * n[0], p[1] + sp * n[1], p[2] + sp * n[2],
                             v[0] + sv * n[3], v[1] + sv * n[4], v[2] + sv * n[5],
-                            rw * s, rx * s, ry * s, rz * s,
+                            rw, rx, ry, rz,
                             w[0] + sg * n[9], w[1] + sg * n[10], w[2] + sg * n[11],
                             a[0] + sf * n[12], a[1] + sf * n[13], a[2] + sf * n[14]))
         return Estimate(t, buf[0:3], buf[3:6], buf[6:10], buf[10:13], buf[13:16], bool(on_ground))
+
+
+class _Ekf2Sih:
+    """SIH IMU + GNSS noise through an EKF2-like filter (``sitl.ekf_output``); output held between IMU samples."""
+
+    def __init__(self, cfg) -> None:
+        self._imu_dt = 1.0 / cfg.imu_rate_hz
+        self._gps_dt = 1.0 / cfg.gps_rate_hz
+        self._sg, self._sa = cfg.imu_gyro_std_frd, cfg.imu_accel_std_frd
+        self._sgp, self._sgv = cfg.gps_position_std_ned, cfg.gps_velocity_std_ned
+        self._rp, self._rv = gnss_observation_std(*cfg.gps_accuracy, cfg.ekf_gps_p_noise, cfg.ekf_gps_v_noise)
+        self._qa, self._qg = cfg.ekf_acc_noise, cfg.ekf_gyr_noise
+        self._tilt = [0.0, 0.0]     # world-frame tilt error of the attitude estimate (rotation vector x, y) [rad]
+        self._satt = math.radians(cfg.attitude_std_deg)
+        self._kf: list[AxisKalman] = []   # N, E, D
+        self._op: list[OutputPredictor] = []
+        self._tau = (cfg.ekf_tau_vel, cfg.ekf_tau_pos)
+        self._t_ekf = -math.inf
+        self._t_imu = self._t_gps = -math.inf
+        self._out: np.ndarray | None = None
+
+    @property
+    def t_sample(self) -> float:
+        """Time [s] of the IMU sample the current output belongs to."""
+        return self._t_imu
+
+    def measure(self, t, p, v, q, w, a, draw) -> np.ndarray:
+        """The (16,) estimate buffer (p, v, q, ω, f) at ``t`` [s]; ``draw(n)`` gives n N(0, 1) samples."""
+        if self._out is not None and not is_due(t, self._t_imu, self._imu_dt):
+            return self._out.copy()
+        dt = self._imu_dt if not math.isfinite(self._t_imu) else t - self._t_imu
+        self._t_imu = t
+        n = draw(9)
+        sg, sa = self._sg, self._sa
+        ng = (sg[0] * n[0], sg[1] * n[1], sg[2] * n[2])
+        gyro = (w[0] + ng[0], w[1] + ng[1], w[2] + ng[2])
+        acc = (a[0] + sa[0] * n[3], a[1] + sa[1] * n[4], a[2] + sa[2] * n[5])
+        if not self._kf:
+            gyr = (self._qg, self._qg, 0.0)       # tilt couples into N and E only
+            self._kf = [AxisKalman(self._qa, self._rp[i], self._rv[i], gyr[i], p[i], v[i]) for i in range(3)]
+            self._op = [OutputPredictor(*self._tau, EKF2_PREDICT_S, p[i], v[i]) for i in range(3)]
+        else:
+            # the attitude estimate integrates the gyro noise: world-frame tilt error grows by R(q)·n_g·dt
+            gw = rotate_frd_to_ned(q, *ng)
+            self._tilt[0] += gw[0] * dt
+            self._tilt[1] += gw[1] * dt
+        q_est = qmul(*tilt_quaternion(*self._tilt), *q)
+        an = rotate_frd_to_ned(q_est, *acc)
+        for i, g in enumerate((0.0, 0.0, 9.80665)):
+            self._op[i].predict(an[i] + g - self._kf[i].e, dt)
+            self._kf[i].predict(an[i] + g, dt)
+        if is_due(t, self._t_gps, self._gps_dt):
+            self._fuse_gnss(t, p, v, draw(6))
+            q_est = qmul(*tilt_quaternion(*self._tilt), *q)
+        if is_due(t, self._t_ekf, EKF2_PREDICT_S):
+            self._t_ekf = t
+            for kf, op in zip(self._kf, self._op):
+                op.correct(kf.p, kf.v)
+        qn = _perturb(q_est, self._satt, n[6], n[7], n[8])
+        op = self._op
+        self._out = np.array((op[0].p, op[1].p, op[2].p, op[0].v, op[1].v, op[2].v, *qn, *gyro, *acc))
+        return self._out.copy()
+
+    def _fuse_gnss(self, t, p, v, m) -> None:
+        """Fuse one GNSS sample (noise ``m``, 6 N(0, 1)); move the estimated tilt into the attitude error."""
+        self._t_gps = t
+        for i, kf in enumerate(self._kf):
+            kf.fuse_position(p[i] + self._sgp[i] * m[i])
+            kf.fuse_velocity(v[i] + self._sgv[i] * m[3 + i])
+        g = 9.80665
+        e_n, e_e = self._kf[0].take_tilt(), self._kf[1].take_tilt()   # e = (−g δ_y, g δ_x)
+        self._tilt[0] -= e_e / g
+        self._tilt[1] += e_n / g
+
+
+def _perturb(q, sa: float, n0: float, n1: float, n2: float) -> tuple[float, float, float, float]:
+    """q ⊗ (1, δθ/2) normalised, δθ = sa·n [rad], w ≥ 0."""
+    qw, qx, qy, qz = q
+    ex, ey, ez = 0.5 * sa * n0, 0.5 * sa * n1, 0.5 * sa * n2
+    rw = qw - qx * ex - qy * ey - qz * ez
+    rx = qw * ex + qx + qy * ez - qz * ey
+    ry = qw * ey - qx * ez + qy + qz * ex
+    rz = qw * ez + qx * ey - qy * ex + qz
+    s = 1.0 / math.sqrt(rw * rw + rx * rx + ry * ry + rz * rz)
+    if rw < 0.0:
+        s = -s
+    return rw * s, rx * s, ry * s, rz * s
