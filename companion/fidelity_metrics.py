@@ -80,31 +80,46 @@ def _thrust_map(t: np.ndarray, v_up: np.ndarray, events: list[dict], hover: floa
     return {"thrust_gain": gain, "accel_per_hover": gain * hover, "points": [list(p) for p in pts]}
 
 
+def _unwrap_yaw(a: np.ndarray) -> np.ndarray:
+    a = np.asarray(a, dtype=float)
+    return np.column_stack([a[:, 0], a[:, 1], np.unwrap(a[:, 2])])
+
+
+def step_windows(probe: dict, events: list[dict]) -> list[tuple[dict, int, float]]:
+    """Per attitude step: (event, axis index, step asked for [rad]).
+
+    The step asked for is the command during the step minus the *estimated* attitude over the
+    50 ms before it (what the FC's attitude loop sees); truth is normalised by the same step,
+    since truth and estimate differ by the estimator's bias.
+    """
+    t = np.asarray(probe["t"], dtype=float)
+    est, cmd = _unwrap_yaw(probe["euler"]), _unwrap_yaw(probe["cmd"])
+    out = []
+    for e in events:
+        if e["axis"] not in EULER or e["name"].endswith("_back"):
+            continue
+        i = EULER.index(e["axis"])
+        during, before = (t >= e["t0"]) & (t < e["t1"]), (t >= e["t0"] - 0.05) & (t < e["t0"])
+        if not np.any(during) or not np.any(before):
+            continue
+        target, y0 = float(np.median(cmd[during, i])), float(np.mean(est[before, i]))
+        if i == 2:       # unwrapped yaw: bring the command onto the estimate's branch
+            target += 2 * np.pi * np.round((y0 - target) / (2 * np.pi))
+        out.append((e, i, target - y0))
+    return out
+
+
 def probe_metrics(probe: dict, events: list[dict], source: str = "euler") -> dict:
     """Step metrics per axis, hover thrust and thrust map from a probe run.
 
-    ``source`` is ``"euler"`` (the FC's estimate) or ``"euler_true"`` (ground truth). The step
-    asked for is the command during the step minus the *estimated* attitude before it (what the
-    FC's attitude loop sees), for both sources: truth and estimate differ by the estimator's bias.
+    ``source`` is ``"euler"`` (the FC's estimate) or ``"euler_true"`` (ground truth); steps are
+    normalised as :func:`step_windows` says.
     """
     t = np.asarray(probe["t"], dtype=float)
-    unwrap = lambda a: np.column_stack([a[:, 0], a[:, 1], np.unwrap(a[:, 2])])  # noqa: E731
-    eul = unwrap(np.asarray(probe[source], dtype=float))
-    est = unwrap(np.asarray(probe["euler"], dtype=float))
+    eul = _unwrap_yaw(probe[source])
     out: dict = {}
-    cmd = np.asarray(probe["cmd"], dtype=float)
-    cmd = np.column_stack([cmd[:, 0], cmd[:, 1], np.unwrap(cmd[:, 2])])
-    for e in events:
-        if e["axis"] in EULER and not e["name"].endswith("_back"):
-            i = EULER.index(e["axis"])
-            during = (t >= e["t0"]) & (t < e["t1"])
-            before = (t >= e["t0"] - 0.05) & (t < e["t0"])
-            if not np.any(during) or not np.any(before):
-                continue
-            target, y0 = float(np.median(cmd[during, i])), float(np.mean(est[before, i]))
-            if i == 2:       # unwrapped yaw: bring the command onto the estimate's branch
-                target += 2 * np.pi * np.round((y0 - target) / (2 * np.pi))
-            out[e["axis"]] = step_response(t, eul[:, i], e["t0"], e["t1"], target - y0)
+    for e, i, delta in step_windows(probe, events):
+        out[e["axis"]] = step_response(t, eul[:, i], e["t0"], e["t1"], delta)
     first = min(e["t0"] for e in events)
     win = (t >= first - HOVER_WINDOW_S) & (t < first)
     hover = float(np.mean(np.asarray(probe["thrust"])[win]))

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from companion.fidelity_metrics import AXES, EULER, wrap_pi
+from companion.fidelity_metrics import AXES, EULER, step_windows, wrap_pi
 
 __all__ = ["figures"]
 
@@ -39,20 +39,18 @@ def _steps(plt, sides: dict, out: Path) -> Path:
         pr, ev = sides[key]["probe"], sides[key]["events"]
         t = np.asarray(pr["t"])
         src = pr["euler_true"] if np.any(np.isfinite(pr["euler_true"])) else pr["euler"]
-        eul = np.asarray(src, dtype=float)
+        eul = np.asarray(src, dtype=float).copy()
         eul[:, 2] = np.unwrap(eul[:, 2])
-        for e in ev:
-            if e["axis"] in EULER and not e["name"].endswith("_back"):
-                i = EULER.index(e["axis"])
-                sel = (t >= e["t0"] - 0.2) & (t < e["t1"])
-                y0 = np.mean(eul[(t >= e["t0"] - 0.2) & (t < e["t0"]), i])
-                axs[i].plot(t[sel] - e["t0"], (eul[sel, i] - y0) / e["amp"], color=color, label=label)
+        for e, i, delta in step_windows(pr, ev):
+            sel = (t >= e["t0"] - 0.2) & (t < e["t1"])
+            y0 = np.mean(eul[(t >= e["t0"] - 0.05) & (t < e["t0"]), i])
+            axs[i].plot(t[sel] - e["t0"], (eul[sel, i] - y0) / delta, color=color, label=label)
     for i in range(3):
         axs[i].axhline(1.0, color="k", lw=0.6, ls="--")
-        axs[i].set_title(f"{EULER[i]} step (normalised)")
+        axs[i].set_title(f"{EULER[i]} step (normalised by the step asked for)")
         axs[i].set_xlabel("time from setpoint [s]")
     axs[0].legend(fontsize=8)
-    return _save(plt, fig, out / "fidelity_steps.png", "OFFBOARD attitude steps")
+    return _save(plt, fig, out / "fidelity_steps.png", "OFFBOARD attitude steps (truth where recorded)")
 
 
 def _thrust(plt, metrics: dict, out: Path) -> Path:

@@ -23,8 +23,10 @@ REPO = Path(__file__).resolve().parents[2]
 
 @pytest.fixture
 def px4():
+    # own namespace when root (beside anything else); otherwise instance 0, PX4's own ports and
+    # system id 1, which the companion targets
     sitl = px4sitl.Px4Sitl(os.environ["PX4_SITL_BIN"], netns=px4sitl.netns_available(),
-                           instance=3, params=dict(px4sitl.DELIVERY_SIH_PARAMS))
+                           instance=0, params=dict(px4sitl.DELIVERY_SIH_PARAMS))
     sitl.start()
     try:
         px4sitl.prepare(sitl)
