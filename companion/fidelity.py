@@ -280,6 +280,9 @@ def main(argv: list[str] | None = None) -> int:
     except (CompanionError, ConfigError, RecordingError, OSError, ValueError, subprocess.TimeoutExpired) as e:
         print(f"companion fidelity: {e}", file=sys.stderr)
         return 1
+    except KeyboardInterrupt:       # the peers were stopped on the way out (context managers, finally)
+        print("companion fidelity: interrupted", file=sys.stderr)
+        return 130
     print(f"fidelity: {res['scenario']} on our SITL (lockstep) vs PX4 SIH ({res['peer_source']})")
     print(format_tables(res))
     for f in res.get("figures", []):

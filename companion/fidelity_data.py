@@ -137,11 +137,18 @@ def save_side(path: str | Path, side: dict) -> Path:
 
 def load_side(path: str | Path) -> dict:
     """A side written by :func:`save_side` (nulls come back as NaN)."""
+    import struct
+
+    from mcap.exceptions import McapError
+
+    from mavlink_defs.recording.errors import RecordingError
     from mavlink_defs.recording.reader import iter_json, read_metadata
     try:
         meta = read_metadata(path)["fidelity"]
-    except (KeyError, OSError) as e:
-        raise CompanionError(f"{path}: not a fidelity reference ({e})") from None
+    except KeyError:
+        raise CompanionError(f"{path}: not a fidelity reference (no 'fidelity' metadata)") from None
+    except (OSError, ValueError, struct.error, McapError, RecordingError) as e:
+        raise CompanionError(f"{path}: not a readable MCAP ({type(e).__name__}: {e})") from None
     side: dict = {"events": json.loads(meta["events"]), "meta": json.loads(meta["meta"])}
     for topic, keys in (("spiral", SPIRAL_KEYS), ("probe", PROBE_KEYS)):
         rows = [d for _, _, d in iter_json(path, f"/fidelity/{topic}")]
