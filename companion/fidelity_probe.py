@@ -17,6 +17,7 @@ import math
 import time
 from dataclasses import dataclass
 
+from companion.control.base import GRAVITY as G  # m/s²; only scales the hold loop's tilt and thrust
 from companion.errors import CompanionError
 from companion.link.client import MavlinkClient
 from mavlink_defs.frames import euler_from_quat, quat_from_euler
@@ -24,8 +25,6 @@ from mavlink_defs.mav import mav
 from mavlink_defs.px4_modes import MainMode
 
 __all__ = ["PLAN", "ProbePlan", "fly_probe", "schedule"]
-
-G = 9.80665                       # m/s²
 
 
 @dataclass(frozen=True)
