@@ -5,6 +5,7 @@ from __future__ import annotations
 import collections
 import json
 import os
+import re
 import signal
 import socket
 import subprocess
@@ -116,42 +117,20 @@ def test_export_tlog_reads_back_in_mavlogdump_with_the_same_counts(flight, tmp_p
 
 
 def test_replay_check_is_exact_and_catches_tampering(flight, tmp_path):
-    log, _ = flight
+    log, result = flight
     p = subprocess.run([sys.executable, "-m", "companion", "replay", str(log), "--check"],
                        capture_output=True, text=True, timeout=300)
     assert p.returncode == 0, p.stdout + p.stderr
     assert "largest difference from the recording 0" in p.stdout
-    # GIVEN the same file with one recorded setpoint changed
-    from mcap.reader import make_reader
-    from mcap.writer import Writer
+    # every controller step of the flight was re-run and compared, not the first few
+    n = int(re.search(r"re-ran (\d+) controller steps", p.stdout).group(1))
+    assert n >= result["steps"] - 1 and n > 1000, (n, result["steps"])
+    # GIVEN the same file with one recorded setpoint changed late in the flight (the 5th from the end)
+    from tests.replay_tamper import setpoint_stamps, tamper
+    stamps = setpoint_stamps(log)
+    fly = stamps[-n - 1:]
     tampered = tmp_path / "tampered.mcap"
-    changed = False
-    with open(log, "rb") as f, open(tampered, "wb") as g:
-        w = Writer(g)
-        w.start()
-        sids, cids = {}, {}
-        reader = make_reader(f)
-        for schema, channel, message in reader.iter_messages():
-            if schema is not None and schema.id not in sids:
-                sids[schema.id] = w.register_schema(schema.name, schema.encoding, schema.data)
-            if channel.id not in cids:
-                cids[channel.id] = w.register_channel(channel.topic, channel.message_encoding,
-                                                      sids.get(channel.schema_id, 0), channel.metadata)
-            data = message.data
-            if channel.topic == "/mavlink/raw/companion.tx" and not changed:
-                parser = mav.MAVLink(None)
-                ms = parser.parse_buffer(bytearray(data)) or []
-                if ms and ms[0].get_msgId() == mav.MAVLINK_MSG_ID_SET_ACTUATOR_CONTROL_TARGET and ms[0].controls[3] > 0.05:
-                    c = list(ms[0].controls)
-                    c[3] += 0.01
-                    m2 = mav.MAVLink_set_actuator_control_target_message(ms[0].time_usec, 0, 1, 1, c)
-                    data = m2.pack(mav.MAVLink(None, srcSystem=1, srcComponent=191))
-                    changed = True
-            w.add_message(cids[channel.id], message.log_time, data, message.publish_time)
-        for name, md in read_metadata(log).items():
-            w.add_metadata(name, md)
-        w.finish()
-    assert changed
+    assert tamper(log, tampered, fly[-5])
     p = subprocess.run([sys.executable, "-m", "companion", "replay", str(tampered), "--check"],
                        capture_output=True, text=True, timeout=300)
     assert p.returncode == 1, p.stdout + p.stderr
