@@ -91,7 +91,8 @@ def _series(log: Path) -> dict:
         "vbat": np.array([d["battery_v"] for _, d in tr]),
         "phase": np.array([d["phase"] for _, d in sm]),
         "p_d": np.array([d["p_d"] for _, d in sm]),
-        "eu_d": np.array([x.get("euler_d_filt", x["euler_d"]) for x in ix]),
+        # the attitude command the attitude loop tracks (recorded as euler_cmd; older files: the filter's)
+        "eu_d": np.array([d.get("euler_cmd", x.get("euler_d_filt", x["euler_d"])) for (_, d), x in zip(sm, ix)]),
         "dhat1": np.array([x["d_hat1"] for x in ix]),
         "beta1": np.array([x["beta_hat1"] for x in ix]),
     }
