@@ -10,17 +10,10 @@ from mavlink_defs.recording.reader import read_metadata
 SETPOINT_IDS = (mav.MAVLINK_MSG_ID_SET_ACTUATOR_CONTROL_TARGET, mav.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET)
 
 
-def setpoint_stamps(path: str | Path) -> list[int]:
-    """time_usec of every actuator setpoint the companion sent, in order."""
-    from mavlink_defs.recording.reader import iter_raw
-    parser = mav.MAVLink(None)
-    parser.robust_parsing = True
-    out = []
-    for _, _, data in iter_raw(path, ["companion.tx"]):
-        for m in parser.parse_buffer(bytearray(data)) or []:
-            if m.get_msgId() == mav.MAVLINK_MSG_ID_SET_ACTUATOR_CONTROL_TARGET:
-                out.append(int(m.time_usec))
-    return out
+def flown_stamps(path: str | Path) -> list[int]:
+    """time_usec of every controller step of the flight (each answered by one recorded setpoint)."""
+    from mavlink_defs.recording.reader import iter_json
+    return [t_ns // 1000 for t_ns, _, _ in iter_json(path, "/companion/sample")]
 
 
 def tamper(src: str | Path, dst: str | Path, time_usec: int, delta: float = 0.01) -> bool:

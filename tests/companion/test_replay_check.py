@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from companion.replay import check
-from tests.replay_tamper import setpoint_stamps, tamper
+from tests.replay_tamper import flown_stamps, tamper
 
 
 @pytest.fixture(scope="module")
@@ -29,11 +29,9 @@ def test_check_compares_every_flown_setpoint_exactly(recorded):
 @pytest.mark.parametrize("which", ["first", "middle", "last"])
 def test_one_changed_setpoint_anywhere_is_found(recorded, tmp_path, which):
     log, _ = recorded
-    stamps = setpoint_stamps(log)
-    base = check(log)
-    # the setpoints check re-runs: the fly phase, from the first compared to the last compared
-    fly = stamps[-base.compared - 1:] if len(stamps) > base.compared else stamps
-    t_us = {"first": fly[1], "middle": fly[len(fly) // 2], "last": fly[-2]}[which]
+    fly = flown_stamps(log)
+    assert len(fly) == check(log).compared
+    t_us = {"first": fly[0], "middle": fly[len(fly) // 2], "last": fly[-1]}[which]
     bad = tmp_path / "tampered.mcap"
     assert tamper(log, bad, t_us)
     res = check(bad)

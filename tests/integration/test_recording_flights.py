@@ -126,9 +126,9 @@ def test_replay_check_is_exact_and_catches_tampering(flight, tmp_path):
     n = int(re.search(r"re-ran (\d+) controller steps", p.stdout).group(1))
     assert n >= result["steps"] - 1 and n > 1000, (n, result["steps"])
     # GIVEN the same file with one recorded setpoint changed late in the flight (the 5th from the end)
-    from tests.replay_tamper import setpoint_stamps, tamper
-    stamps = setpoint_stamps(log)
-    fly = stamps[-n - 1:]
+    from tests.replay_tamper import flown_stamps, tamper
+    fly = flown_stamps(log)
+    assert n == len(fly)
     tampered = tmp_path / "tampered.mcap"
     assert tamper(log, tampered, fly[-5])
     p = subprocess.run([sys.executable, "-m", "companion", "replay", str(tampered), "--check"],
