@@ -1,4 +1,7 @@
-"""Delivery mission over UDP in both modes (companion fly + bundled SITL, lockstep, seed 1): measured bounds.
+"""Checks of a delivery mission over UDP (companion fly + bundled SITL, lockstep, seed 1): measured bounds.
+
+Collected by test_delivery_actuator.py and test_delivery_attitude.py, which give the ``delivery``
+fixture (one flight per module, so each mode can be run alone).
 
 Bounds: tests/data/acceptance_bounds.toml, written by ``python -m harness.acceptance --measure``.
 The lower bounds make the plant visible: without disturbance, wind, motor lag or battery sag the
@@ -11,15 +14,8 @@ import pytest
 
 from harness.acceptance import recording_cross_check
 
-pytestmark = pytest.mark.integration
-
-MODES = ("delivery-actuator", "delivery-attitude")
-
-
-@pytest.fixture(scope="module", params=MODES)
-def delivery(request, flown):
-    """Module-scoped and parametrized: every check of one mode runs before the next mode is flown."""
-    return flown(request.param)
+__all__ = ["test_delivery_mission_completes", "test_delivery_truth_errors_within_measured_bounds",
+           "test_delivery_observer_and_plant_visible", "test_delivery_truth_metrics_agree_with_the_recording"]
 
 
 def test_delivery_mission_completes(delivery):

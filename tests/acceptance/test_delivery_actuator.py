@@ -1,0 +1,14 @@
+"""Delivery mission in actuator mode over UDP: the checks of ``delivery_checks`` on one flight."""
+
+from __future__ import annotations
+
+import pytest
+
+from tests.acceptance.delivery_checks import *  # noqa: F401,F403  (the test functions)
+
+pytestmark = pytest.mark.integration
+
+
+@pytest.fixture(scope="module")
+def delivery(flown):
+    return flown("delivery-actuator")
