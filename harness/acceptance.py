@@ -16,7 +16,8 @@ Quantities (metrics phase: the spiral on missions, else the flight), all from tr
   (the paper's whole-run numbers are dominated by the initial 0.5 m transient);
 - ``hgdo.d1_rmse``: HGDO d̂1 vs δa/m_true (paper scenario: Remark 10's lumped disturbance);
 - ``dhat1.<x|y|z>.rms``: RMS of d̂1 per axis (what the observer sees: disturbance, wind, mismatch);
-- ``beta_hat1.max|min``: largest and smallest β̂1 (eq. 35); ``battery.sag_v``: first minus lowest pack voltage.
+- ``beta_hat1.max|min``: largest and smallest β̂1 (eq. 35); ``battery.sag_v``: first minus lowest pack
+  voltage; ``battery.r_fit_ohm``: the pack resistance the flight's voltage and current imply.
 """
 
 from __future__ import annotations
@@ -89,6 +90,8 @@ def _series(log: Path) -> dict:
         "eu": np.array([euler_from_quat(q_enu_flu_from_ned_frd(d["q"])) for _, d in tr]),
         "d1": np.array([enu_from_ned(d["force_dist_ned"]) / d["mass"] for _, d in tr]),
         "vbat": np.array([d["battery_v"] for _, d in tr]),
+        "ibat": np.array([d["battery_a"] for _, d in tr]),
+        "soc": np.array([d["battery_soc"] for _, d in tr]),
         "phase": np.array([d["phase"] for _, d in sm]),
         "p_d": np.array([d["p_d"] for _, d in sm]),
         # the attitude command the attitude loop tracks (recorded as euler_cmd; older files: the filter's)
@@ -144,7 +147,16 @@ def analyse(f: Flight, result: dict, log: Path) -> dict[str, float]:
         out["hgdo.d1_rmse"] = float(np.sqrt(np.mean(np.sum((s["dhat1"][k] - s["d1"][rows]) ** 2, axis=1))))
     if f.scenario == "delivery":
         out["battery.sag_v"] = float(s["vbat"][0] - np.min(s["vbat"]))
+        out["battery.r_fit_ohm"] = battery_resistance(s["vbat"], s["ibat"], s["soc"])
     return out
+
+
+def battery_resistance(v, i, soc) -> float:
+    """Pack resistance [Ω] seen in the flight: least squares v = a + b·soc − R·i (the open-circuit
+    curve is close to linear over the few % of charge one flight uses); 0 for a pack that does not sag."""
+    a = np.column_stack([np.ones_like(v), soc, -np.asarray(i)])
+    coef, *_ = np.linalg.lstsq(a, np.asarray(v), rcond=None)
+    return float(coef[2])
 
 
 def recording_cross_check(result: dict, log: Path) -> dict[str, tuple[float, float]]:
