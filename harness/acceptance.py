@@ -34,8 +34,18 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["Flight", "FLIGHTS", "FACTOR", "BOUNDS", "fly", "analyse", "recording_truth", "load_bounds",
-           "check_bounds", "main"]
+__all__ = [
+    "BOUNDS",
+    "FACTOR",
+    "FLIGHTS",
+    "Flight",
+    "analyse",
+    "check_bounds",
+    "fly",
+    "load_bounds",
+    "main",
+    "recording_truth",
+]
 
 FACTOR = 1.5
 BOUNDS = Path(__file__).resolve().parents[1] / "tests" / "data" / "acceptance_bounds.toml"
@@ -196,7 +206,7 @@ def _toml_table(name: str, d: dict[str, float]) -> list[str]:
 
 def write_bounds(measured: dict[str, dict[str, float]], path: Path, command: str) -> None:
     """Write the bounds file (header: command, seed, date, factor)."""
-    date = _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
+    date = _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
     lines = ["# Acceptance bounds, measured. Written by the command below; regenerate, never edit by hand.",
              f"# Every quantity must lie within [measured / {FACTOR:g}, {FACTOR:g} × measured].", "",
              "[meta]", f"command = {command!r}", f"seed = {SEED}", f'date = "{date}"', f"factor = {FACTOR!r}", ""]

@@ -29,7 +29,7 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
-__all__ = ["Mutant", "Outcome", "load_mutants", "occurrences", "main", "ROOT", "TABLE"]
+__all__ = ["ROOT", "TABLE", "Mutant", "Outcome", "load_mutants", "main", "occurrences"]
 
 ROOT = Path(__file__).resolve().parents[1]
 TABLE = Path(__file__).resolve().parent / "data" / "mutants.toml"

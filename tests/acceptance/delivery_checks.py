@@ -14,8 +14,12 @@ import pytest
 
 from harness.acceptance import recording_cross_check
 
-__all__ = ["test_delivery_mission_completes", "test_delivery_truth_errors_within_measured_bounds",
-           "test_delivery_observer_and_plant_visible", "test_delivery_truth_metrics_agree_with_the_recording"]
+__all__ = [
+    "test_delivery_mission_completes",
+    "test_delivery_observer_and_plant_visible",
+    "test_delivery_truth_errors_within_measured_bounds",
+    "test_delivery_truth_metrics_agree_with_the_recording",
+]
 
 
 def test_delivery_mission_completes(delivery):

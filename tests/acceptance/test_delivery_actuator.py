@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from tests.acceptance.delivery_checks import *  # noqa: F401,F403  (the test functions)
+from tests.acceptance.delivery_checks import *
 
 pytestmark = pytest.mark.integration
 

@@ -12,7 +12,7 @@ def _drift_enu(wind_enu, seconds: float = 2.0) -> np.ndarray:
     """ENU velocity [m/s] of the delivery vehicle after ``seconds`` at hover wrench, no disturbance."""
     v = airborne("delivery", wind={"steady_enu": list(wind_enu), "turbulence": "none"})
     c = np.array([0.0, 0.0, 0.0, hover_norm(v)])
-    for _ in range(int(round(seconds / v.dt))):
+    for _ in range(round(seconds / v.dt)):
         v.step(c, armed=True)
     return frames.enu_from_ned(np.asarray(v.truth()["v_ned"]))
 
