@@ -52,7 +52,10 @@ BOUNDS = Path(__file__).resolve().parents[1] / "tests" / "data" / "acceptance_bo
 AXES = ("x", "y", "z", "roll", "pitch", "yaw")
 SEED = 1
 FLY_TIMEOUT_S = 900.0
-UNBANDED = ("beta_hat1.min",)   # measured and printed, asserted by property (≥ 0), not banded
+# measured and printed, not banded: β̂ ≥ 0 is asserted as a property; lockstep timeouts (the SITL
+# free-ran because a setpoint took > 1 s of wall time, a heavily loaded machine) explain a run that
+# differs from the measured one
+UNBANDED = ("beta_hat1.min", "lockstep_timeouts")
 STEADY_SKIP_S = 5.0        # s of the metrics phase left out of the ``steady.*`` quantities
 
 
@@ -153,12 +156,23 @@ def analyse(f: Flight, result: dict, log: Path) -> dict[str, float]:
         out[f"dhat1.{a}.rms"] = float(np.sqrt(np.mean(s["dhat1"][sel, i] ** 2)))
     out["beta_hat1.max"] = float(np.max(s["beta1"]))
     out["beta_hat1.min"] = float(np.min(s["beta1"]))     # eq. 35 from β̂(0) = 0 keeps β̂ ≥ 0
+    out["lockstep_timeouts"] = float(lockstep_timeouts(log))
     if f.scenario == "paper":
         out["hgdo.d1_rmse"] = float(np.sqrt(np.mean(np.sum((s["dhat1"][k] - s["d1"][rows]) ** 2, axis=1))))
     if f.scenario == "delivery":
         out["battery.sag_v"] = float(s["vbat"][0] - np.min(s["vbat"]))
         out["battery.r_fit_ohm"] = battery_resistance(s["vbat"], s["ibat"], s["soc"])
     return out
+
+
+def lockstep_timeouts(log: Path) -> int:
+    """How often the SITL stopped waiting for an answering setpoint (its STATUSTEXT warnings)."""
+    from mavlink_defs.recording.reader import iter_json
+    n = 0
+    for _, _, d in iter_json(log, "/mavlink/sitl/STATUSTEXT"):
+        if "free-running" in str(d.get("text", "")):
+            n += 1
+    return n
 
 
 def battery_resistance(v, i, soc) -> float:
@@ -197,6 +211,8 @@ def check_bounds(name: str, got: dict[str, float], bounds: dict) -> list[str]:
         v = got.get(q)
         if v is None or not (lo <= v <= hi):
             bad.append(f"{name}: {q} = {v} outside [{lo:.6g}, {hi:.6g}] (measured {b['measured'][q]:.6g})")
+    if bad and got.get("lockstep_timeouts"):
+        bad.append(f"{name}: note: {got['lockstep_timeouts']:.0f} lockstep timeouts (overloaded machine)")
     return bad
 
 
