@@ -220,9 +220,12 @@ def _toml_table(name: str, d: dict[str, float]) -> list[str]:
     return [f"[{name}]"] + [f'"{k}" = {v!r}' for k, v in d.items()] + [""]
 
 
-def write_bounds(measured: dict[str, dict[str, float]], path: Path, command: str) -> None:
-    """Write the bounds file (header: command, seed, date, factor)."""
+def write_bounds(measured: dict[str, dict[str, float]], path: Path, command: str,
+                 flown_on: dict[str, str] | None = None) -> None:
+    """Write the bounds file (header: command, seed, date, factor; per flight the date it was flown,
+    ``flown_on[name]`` for flights kept from an earlier file, else now)."""
     date = _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
+    flown_on = flown_on or {}
     lines = ["# Acceptance bounds, measured. Written by the command below; regenerate, never edit by hand.",
              f"# Every quantity must lie within [measured / {FACTOR:g}, {FACTOR:g} × measured].", "",
              "[meta]", f"command = {command!r}", f"seed = {SEED}", f'date = "{date}"', f"factor = {FACTOR!r}", ""]
@@ -230,6 +233,7 @@ def write_bounds(measured: dict[str, dict[str, float]], path: Path, command: str
         f = FLIGHTS[name]
         got = {k: v for k, v in got.items() if k not in UNBANDED}
         lines += [f"[flights.{name}]", f'scenario = "{f.scenario}"', f'mode = "{f.mode}"',
+                  f'flown_on = "{flown_on.get(name, date)}"',
                   f"duration = {f.duration!r}" if f.duration is not None else "# duration: the scenario's", ""]
         lines += _toml_table(f"flights.{name}.measured", got)
         lines += _toml_table(f"flights.{name}.lower", {k: v / FACTOR for k, v in got.items()})
@@ -251,8 +255,13 @@ def main(argv: list[str] | None = None) -> int:
     names = a.only or list(FLIGHTS)
     path = Path(a.bounds)
     measured: dict[str, dict[str, float]] = {}
-    if a.only and path.exists():        # keep the other flights' measured values
-        measured = {n: dict(b["measured"]) for n, b in load_bounds(path)["flights"].items() if n in FLIGHTS}
+    flown_on: dict[str, str] = {}
+    if a.only and path.exists():        # keep the other flights' measured values (and when they flew)
+        old = load_bounds(path)
+        for n, b in old["flights"].items():
+            if n in FLIGHTS and n not in names:
+                measured[n] = dict(b["measured"])
+                flown_on[n] = b.get("flown_on", old["meta"]["date"])
     with tempfile.TemporaryDirectory(prefix="acceptance-") as tmp:
         for n in names:
             try:
@@ -267,7 +276,7 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"  {q:22s} {v:.6g}")
     measured = {n: measured[n] for n in FLIGHTS if n in measured}
     cmd = "python -m harness.acceptance --measure" + "".join(f" --only {n}" for n in (a.only or []))
-    write_bounds(measured, path, cmd)
+    write_bounds(measured, path, cmd, flown_on)
     print(f"wrote {path}")
     return 0
 
