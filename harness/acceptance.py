@@ -16,6 +16,7 @@ Quantities (metrics phase: the spiral on missions, else the flight), all from tr
   (the paper's whole-run numbers are dominated by the initial 0.5 m transient);
 - ``hgdo.d1_rmse``: HGDO d̂1 vs δa/m_true (paper scenario: Remark 10's lumped disturbance);
 - ``dhat1.<x|y|z>.rms``: RMS of d̂1 per axis (what the observer sees: disturbance, wind, mismatch);
+- ``dhat1_resid.<x|y>.mean`` (delivery): mean of d̂1 − δa/m_true, the wind's drag the observer sees;
 - ``beta_hat1.max|min``: largest and smallest β̂1 (eq. 35); ``battery.sag_v``: first minus lowest pack
   voltage; ``battery.r_fit_ohm``: the pack resistance the flight's voltage and current imply.
 """
@@ -160,6 +161,9 @@ def analyse(f: Flight, result: dict, log: Path) -> dict[str, float]:
     if f.scenario == "paper":
         out["hgdo.d1_rmse"] = float(np.sqrt(np.mean(np.sum((s["dhat1"][k] - s["d1"][rows]) ** 2, axis=1))))
     if f.scenario == "delivery":
+        # what the observer sees beyond the scheduled δa/m: wind drag (and model mismatch), signed mean
+        resid = s["dhat1"][k] - s["d1"][rows]
+        out["dhat1_resid.x.mean"], out["dhat1_resid.y.mean"] = (float(x) for x in resid[:, :2].mean(axis=0))
         out["battery.sag_v"] = float(s["vbat"][0] - np.min(s["vbat"]))
         out["battery.r_fit_ohm"] = battery_resistance(s["vbat"], s["ibat"], s["soc"])
     return out
@@ -227,7 +231,7 @@ def write_bounds(measured: dict[str, dict[str, float]], path: Path, command: str
     date = _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
     flown_on = flown_on or {}
     lines = ["# Acceptance bounds, measured. Written by the command below; regenerate, never edit by hand.",
-             f"# Every quantity must lie within [measured / {FACTOR:g}, {FACTOR:g} × measured].", "",
+             f"# Every quantity must lie within [measured / {FACTOR:g}, {FACTOR:g} × measured] (swapped if < 0).", "",
              "[meta]", f"command = {command!r}", f"seed = {SEED}", f'date = "{date}"', f"factor = {FACTOR!r}", ""]
     for name, got in measured.items():
         f = FLIGHTS[name]
@@ -236,8 +240,8 @@ def write_bounds(measured: dict[str, dict[str, float]], path: Path, command: str
                   f'flown_on = "{flown_on.get(name, date)}"',
                   f"duration = {f.duration!r}" if f.duration is not None else "# duration: the scenario's", ""]
         lines += _toml_table(f"flights.{name}.measured", got)
-        lines += _toml_table(f"flights.{name}.lower", {k: v / FACTOR for k, v in got.items()})
-        lines += _toml_table(f"flights.{name}.upper", {k: v * FACTOR for k, v in got.items()})
+        lines += _toml_table(f"flights.{name}.lower", {k: min(v / FACTOR, v * FACTOR) for k, v in got.items()})
+        lines += _toml_table(f"flights.{name}.upper", {k: max(v / FACTOR, v * FACTOR) for k, v in got.items()})
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text("\n".join(lines), encoding="utf-8")
 

@@ -34,9 +34,10 @@ def test_delivery_truth_errors_within_measured_bounds(delivery):
 
 
 def test_delivery_observer_and_plant_visible(delivery):
-    # d̂1 per axis (disturbance, wind, model mismatch), β̂1 (eq. 35), battery sag under load
+    # d̂1 per axis (disturbance, wind, model mismatch), its mean beyond δa/m (the wind's drag),
+    # β̂1 (eq. 35), battery sag and resistance under load
     assert delivery.got["beta_hat1.min"] >= 0.0
-    bad = delivery.outside("dhat1.", "beta_hat1.", "battery.")
+    bad = delivery.outside("dhat1.", "dhat1_resid.", "beta_hat1.", "battery.")
     assert not bad, "\n".join(bad)
 
 
