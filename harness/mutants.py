@@ -207,7 +207,7 @@ def to_json(mutants: list[Mutant], results: dict[str, dict[str, Outcome]]) -> di
                      "tests": list((u.tests if u else ()) + (s.tests if s else ())),
                      "seconds": round(sum(o.seconds for o in r.values()), 2),
                      "status": {lv: o.status for lv, o in r.items()},
-                     "detail": {lv: o.detail for lv, o in r.items() if o.status == "error"}})
+                     "detail": {lv: o.detail for lv, o in r.items()}})
     return {"mutants": rows,
             "caught": sum(1 for x in rows if x["caught"]),
             "caught_system": sum(1 for x in rows if x["caught_system"]),
