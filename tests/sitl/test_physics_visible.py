@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from mavlink_defs import frames
-from tests.sitl.test_vehicle import airborne, hover_norm
+from tests.sitl.test_vehicle import airborne, hover_norm, wstep
 
 
 def _drift_enu(wind_enu, seconds: float = 2.0) -> np.ndarray:
@@ -13,7 +13,7 @@ def _drift_enu(wind_enu, seconds: float = 2.0) -> np.ndarray:
     v = airborne("delivery", wind={"steady_enu": list(wind_enu), "turbulence": "none"})
     c = np.array([0.0, 0.0, 0.0, hover_norm(v)])
     for _ in range(round(seconds / v.dt)):
-        v.step(c, armed=True)
+        wstep(v, c)
     return frames.enu_from_ned(np.asarray(v.truth()["v_ned"]))
 
 
