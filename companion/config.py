@@ -54,6 +54,13 @@ class AFSMCGains:
     filter_zeta: float = field(range=(0.1, 10.0))  #        command filter ζ
     tilt_max: float = field(0.7, range=(0.05, 1.5))  # rad  cascade tilt limit
     thrust_max_frac: float = field(1.0, range=(0.1, 1.0))  # of the vehicle's thrust_max: mixer headroom
+    # ablation switches, read once at construction (afsmc.py; companion compare --ablation)
+    use_nn: bool = True              #          adaptive RBF term of eqs. 34–35 (False: −NN)
+    use_hgdo: bool = True            #          d̂ of eqs. 16–18 in the law (False: −HGDO)
+    use_fractional: bool = True      #          D^(λ−1), D^λ of eq. 29 (False: s = v e + ė, −fractional)
+    literal: bool = False            #          eq. 34 as printed (same as the "-literal" registry name)
+    spread_centres: bool = False     #          spread RBF centres (same as the "-spread" registry name)
+    nn_input: str = field("state", choices=("state", "error"))  # Ω of eq. 32: states (paper) or errors (deviation)
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)

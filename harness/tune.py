@@ -1,18 +1,23 @@
-"""Repeatable gain tuning for the delivery scenario (DESIGN §4): one procedure, same budget and cost.
+"""Repeatable gain tuning (DESIGN §4, issue 15 item 1): one procedure, budget and cost for every
+controller on every scenario (``paper``, ``delivery``) and both modes.
 
-Procedure (per controller, identical for all three):
-  * parameters: a fixed list of gains per controller (``TUNED``), searched in log space from a
-    fixed start point (``START``, hand-picked stable gains, in this file — not the output file);
+Procedure (per controller and scenario, identical for all):
+  * parameters: a fixed list of gains per controller (``TUNED``, the same on every scenario),
+    searched in log space from a fixed start point: ``START`` in this file for delivery, the
+    hand-written ``companion/data/gains/paper_as_printed.toml`` for paper (the paper's printed
+    HGDO-NN-AFSMC gains; hand-set baselines);
   * search: seeded coordinate search — each evaluation perturbs one randomly chosen log-gain by
     ±σ (σ0 = 0.5, ×0.7 after 2·d consecutive rejections, ×1.2 on acceptance, capped at 1.0),
     keeping the change if the cost drops by > 0.1 %; the start point is evaluation 1 of the budget;
-  * cost of a gain set = mean over both modes (actuator 500 Hz, attitude 100 Hz through the FC) of
-        spiral-phase 3-D position RMSE of the true state [m]
-      + 0.02 · mean ‖τ/τ_max‖² over the spiral (effort / chattering penalty; 0 in attitude mode)
-      + 2 if the mission did not complete (landing > 0.5 m from the pad)
-      + 10 + 5·(1 − t_crash/t_end) if it crashed (position error > 5 m or tilt > 80°).
-``python -m harness.tune --scenario delivery [--budget N] [--seed S] [--jobs J]`` writes
-``companion/data/gains/delivery.toml`` with a header giving command, seed, budget and cost.
+  * flights: ``harness.engine.fly_in_process`` (the one in-process engine: real SITL and companion
+    loops over an in-memory MAVLink link), plant seed = the scenario's run.seed;
+  * cost of a gain set = mean over both modes (actuator, attitude) of
+        3-D position RMSE of the *true* state over the metrics phase (spiral) [m], capped at 5
+      + 0.02 · mean ‖τ/τ_max‖² over that phase (effort / chattering penalty; 0 in attitude mode)
+      + 2 if the flight did not complete (sequence unfinished or error > the flight's limit)
+      + 15 if the flight raised (numerical break-down, landing never finished).
+``python -m harness.tune --scenario S [--budget N] [--seed S] [--jobs J] [--duration T]`` writes
+``companion/data/gains/<S>.toml`` with a header giving command, seed, budget, duration and cost.
 """
 
 from __future__ import annotations
@@ -27,9 +32,11 @@ from pathlib import Path
 import numpy as np
 
 from companion.config import GAINS_CLASS, GAINS_DIR
-from mavlink_defs.scenario import load_scenario
+from harness.flights import fly_truth
 
-__all__ = ["TUNED", "START", "cost_of", "tune_controller", "write_gains", "main"]
+__all__ = ["TUNED", "START", "AS_PRINTED", "start_point", "cost_of", "tune_controller", "write_gains", "main"]
+
+AS_PRINTED = GAINS_DIR / "paper_as_printed.toml"     # the paper's printed gains (hand-written)
 
 TUNED = {
     "hgdo-nn-afsmc": ("k1", "v1", "k2", "v2", "eps1"),
@@ -58,49 +65,58 @@ _NOTES = {
 }
 
 
-def cost_of(scenario: str, name: str, gains_dict: dict, modes=("actuator", "attitude"), seed=None) -> dict:
-    """Cost (module doc) of one gain set; returns {"cost", per-mode details}."""
-    from harness.inprocess import fly_inprocess
+def start_point(scenario: str, name: str) -> dict:
+    """The fixed start gains of ``name`` on ``scenario`` (module doc), with every TUNED key present."""
+    if scenario.startswith("paper"):
+        import tomllib
+        g = dict(tomllib.loads(AS_PRINTED.read_text())[name])
+        for k, same_as in (("krob_z", "krob_pos"), ("kreach_z", "kreach_pos")):   # same TUNED list everywhere
+            if k in TUNED[name] and k not in g:
+                g[k] = g[same_as]
+        return g
+    return dict(START[name])
+
+
+def write_table(path: Path, name: str, g: dict) -> None:
+    """One-table gains file for ``name``'s family (what ``fly_in_process(gains=...)`` reads)."""
+    path.write_text(f"[{name}]\n" + "".join(f"{k} = {_fmt(v)}\n" for k, v in g.items()))
+
+
+def cost_of(scenario: str, name: str, gains_dict: dict, modes=("actuator", "attitude"), seed=None,
+            duration: float | None = None) -> dict:
+    """Cost (module doc) of one gain set; returns {"cost", "modes": {mode: flight record}}."""
+    import os
+    import tempfile
     fam = "hgdo-nn-afsmc" if name.startswith("hgdo") else name
-    g = GAINS_CLASS[fam](**gains_dict)
-    out = {"modes": {}}
+    GAINS_CLASS[fam](**gains_dict)         # a gain set outside its declared ranges fails here, loudly
+    out: dict = {"modes": {}}
     total = 0.0
-    scn = load_scenario(scenario)
-    tq = np.asarray(scn.vehicle.limits.torque_max)
-    for mode in modes:
-        try:
-            r = fly_inprocess(scn, name, mode, seed=seed, plant="sitl", gains=g)
-        except Exception as e:  # a gain set that breaks the loop numerically is a crash
-            out["modes"][mode] = {"error": repr(e)}
-            total += 15.0
-            continue
-        if r.crashed or r.metrics is None:
-            t_crash = float(r.t[-1]) if r.t.size else 0.0
-            c = 10.0 + 5.0 * (1.0 - t_crash / max(r.extras.get("t_end", 1.0), 1.0))
-            out["modes"][mode] = {"crashed": r.reason, "cost": c}
+    with tempfile.TemporaryDirectory(prefix="tune-") as d:
+        path = Path(d) / "gains.toml"
+        write_table(path, fam, gains_dict)
+        for mode in modes:
+            r = fly_truth(scenario, name, mode, seed=seed, duration=duration, gains=str(path))
+            c = 15.0 if r["crashed"] else r["rmse_3d"] + 0.02 * r["effort"] + (0.0 if r["completed"] else 2.0)
+            out["modes"][mode] = {"rmse": r["rmse_3d"], "effort": r["effort"], "completed": r["completed"],
+                                  "cost": c, **({"crashed": r["reason"]} if r["crashed"] else {})}
             total += c
-            continue
-        sp = np.array([p == "spiral" for p in r.phase])
-        rmse = r.spiral_rmse()
-        eff = float(np.mean(np.sum((r.u[sp, 1:4] / tq) ** 2, axis=1))) if mode == "actuator" else 0.0
-        c = rmse + 0.02 * eff + (0.0 if r.completed else 2.0)
-        out["modes"][mode] = {"rmse": rmse, "effort": eff, "completed": r.completed, "cost": c}
-        total += c
     out["cost"] = total / len(modes)
+    out["pid"] = os.getpid()
     return out
 
 
-def tune_controller(scenario: str, name: str, budget: int, seed: int, log=print) -> tuple[dict, dict]:
+def tune_controller(scenario: str, name: str, budget: int, seed: int, log=print,
+                    duration: float | None = None) -> tuple[dict, dict]:
     """Seeded coordinate search (module doc); returns (best gains dict, best cost record)."""
     rng = np.random.default_rng(np.random.SeedSequence(seed).spawn(3)[list(TUNED).index(name)])
     keys = TUNED[name]
-    x = dict(START[name])
+    x = start_point(scenario, name)
     cache: dict[tuple, dict] = {}       # evaluations are deterministic: a repeated proposal is not re-flown
 
     def evaluate(g):
         key = tuple(round(g[k], 12) for k in keys)
         if key not in cache:
-            cache[key] = cost_of(scenario, name, g)
+            cache[key] = cost_of(scenario, name, g, duration=duration)
         return cache[key]
 
     best = evaluate(x)
@@ -135,8 +151,9 @@ def _fmt(v) -> str:
     return repr(v)
 
 
-def write_gains(path: Path, results: dict, header: list[str]) -> None:
+def write_gains(path: Path, results: dict, header: list[str], scenario: str = "delivery") -> None:
     """Write the gains file: header comments, then one table per controller with its cost."""
+    fixed = "fixed: as in paper_as_printed.toml (reason there)" if scenario.startswith("paper") else None
     lines = [f"# {h}" for h in header]
     for name, (g, rec) in results.items():
         lines.append("")
@@ -145,15 +162,16 @@ def write_gains(path: Path, results: dict, header: list[str]) -> None:
         lines.append(f"# {name}: cost {rec['cost']:.4f} ({modes})")
         lines.append(f"[{name}]")
         for k, v in g.items():
-            note = "tuned" if k in TUNED[name] else _NOTES.get(k, "fixed start value (harness/tune.py START)")
+            note = "tuned" if k in TUNED[name] else (fixed or _NOTES.get(k, "fixed start value (harness/tune.py START)"))
             lines.append(f"{k} = {_fmt(v)}    # {note}")
     path.write_text("\n".join(lines) + "\n")
 
 
 def _job(args):
-    scenario, name, budget, seed = args
+    scenario, name, budget, seed, duration = args
     t0 = time.time()
-    g, rec = tune_controller(scenario, name, budget, seed, log=lambda s: print(s, flush=True))
+    g, rec = tune_controller(scenario, name, budget, seed, log=lambda s: print(s, flush=True),
+                             duration=duration)
     return name, g, rec, time.time() - t0
 
 
@@ -164,10 +182,15 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--controllers", default="hgdo-nn-afsmc,rfbl,nftsmc")
+    ap.add_argument("--duration", type=float, default=None, help="spiral length override for the search [s]")
     ap.add_argument("--out", default=None)
     a = ap.parse_args(argv)
     names = a.controllers.split(",")
-    jobs = [(a.scenario, n, a.budget, a.seed) for n in names]
+    bad = [n for n in names if n not in TUNED]
+    if bad:
+        print(f"harness.tune: unknown controller {bad[0]!r}; valid: {', '.join(TUNED)}", file=sys.stderr)
+        return 2
+    jobs = [(a.scenario, n, a.budget, a.seed, a.duration) for n in names]
     results = {}
     t0 = time.time()
     with ProcessPoolExecutor(max_workers=a.jobs) as ex:
@@ -176,14 +199,18 @@ def main(argv=None) -> int:
             print(f"[{name}] done in {dt:.0f} s: cost {rec['cost']:.4f}", flush=True)
     results = {n: results[n] for n in names}
     out = Path(a.out) if a.out else GAINS_DIR / f"{a.scenario}.toml"
+    dur = "" if a.duration is None else f" --duration {a.duration:g}"
     header = [f"Gains for the {a.scenario} scenario, generated — do not hand-edit; regenerate with:",
-              f"  python -m harness.tune --scenario {a.scenario} --budget {a.budget} --seed {a.seed}",
-              "procedure: harness/tune.py (seeded coordinate search over log-gains from fixed START values,",
-              f"  {a.budget} evaluations per controller, each = one mission in actuator mode + one in attitude mode)",
-              "cost: mean over modes of spiral 3-D RMSE of the true position [m] + 0.02·mean‖τ/τmax‖²",
-              "  + 2 (mission not completed) + 10 + 5·(1 − t_crash/t_end) (crash)",
+              f"  nice -n 10 python -m harness.tune --scenario {a.scenario} --budget {a.budget} --seed {a.seed}{dur}",
+              "procedure: harness/tune.py (seeded coordinate search over log-gains from fixed start values,",
+              f"  {a.budget} evaluations per controller, each = one flight in actuator mode + one in attitude mode,",
+              "  in-process engine harness.engine.fly_in_process"
+              + (f", spiral shortened to {a.duration:g} s" if a.duration else "") + ")",
+              "cost: mean over modes of 3-D RMSE of the TRUE position over the metrics phase [m] (cap 5)",
+              "  + 0.02·mean‖τ/τmax‖² (actuator) + 2 (not completed) + 15 (flight raised)",
+              f"start: {'paper_as_printed.toml' if a.scenario.startswith('paper') else 'harness/tune.py START'}; "
               f"plant seed: the scenario's run.seed; search seed {a.seed}; wall time {time.time() - t0:.0f} s"]
-    write_gains(out, results, header)
+    write_gains(out, results, header, a.scenario)
     print(f"wrote {out}")
     return 0
 

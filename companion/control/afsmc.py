@@ -31,6 +31,24 @@ from companion.control.rbf import RBFLayer
 __all__ = ["HGDONNAFSMC", "AFSMCGains"]
 
 
+def _no_fractional(e):
+    """−fractional ablation: D^(λ−1) e = D^λ e = 0 (s = v e + ė)."""
+    return _ZERO3, _ZERO3
+
+
+def _no_estimate(a, b, c):
+    """−HGDO ablation: d̂ = 0 in the law (the observer still runs; its output is unused)."""
+    return 0.0, 0.0, 0.0
+
+
+def _no_chi(so, so2):
+    """−NN ablation: ‖χ‖² = 0, so the adaptive term and β̂'s growth vanish (eqs. 34–35)."""
+    return 0.0
+
+
+_ZERO3 = (0.0, 0.0, 0.0)
+
+
 class HGDONNAFSMC(CascadeController):
     """HGDO-NN-AFSMC position and attitude controller, eqs. (29)–(35), with the eq. 49–51 cascade.
 
@@ -67,6 +85,10 @@ class HGDONNAFSMC(CascadeController):
     plant (measured, harness/inprocess.py). The vertical axis keeps k1 (thrust acts directly, eq. 49).
     Eq. 32's unmeasured ω̈ is replaced by the desired acceleration (DESIGN §6). The adaptive law
     (eq. 35) is discretised exactly for its linear part: β̂⁺ = e^(−μh) β̂ + (1 − e^(−μh))/μ · g‖s‖²‖χ‖².
+    Ablation switches (gains keys, bound once in the constructor): ``use_nn``, ``use_hgdo``,
+    ``use_fractional``, ``literal``, ``spread_centres``. ``nn_input = "error"`` is a declared
+    deviation: Ω = [e, ė] instead of eq. 32's states, because with states the Gaussian of eq. 33
+    fades as the vehicle climbs (‖Ω‖ grows with altitude) and the NN term then does nothing.
     """
 
     def __init__(self, model: NominalModel, gains: AFSMCGains, limits: Limits, mode: str = "actuator",
@@ -74,21 +96,32 @@ class HGDONNAFSMC(CascadeController):
                  name: str = "hgdo-nn-afsmc") -> None:
         super().__init__(name, model, limits, mode, rate_hz, gains.filter_wn, gains.filter_zeta)
         self.gains = gains
-        self.literal = bool(literal)
+        self.literal = bool(literal) or gains.literal
         h = self.h
         self.hgdo1 = HGDO(gains.eps1, h)
         self.hgdo2 = HGDO(gains.eps2, h)
         wlp = gains.frac_wlp or None
         self.frac1 = FractionalIntegral(gains.lam, h, 3, gains.frac_wb, gains.frac_wh, gains.frac_order, wlp)
         self.frac2 = FractionalIntegral(gains.lam, h, 3, gains.frac_wb, gains.frac_wh, gains.frac_order, wlp)
-        sp = gains.spread if spread else 0.0
+        sp = gains.spread if (spread or gains.spread_centres) else 0.0
         self.rbf1 = RBFLayer(gains.n_neurons, gains.width, gains.centre, sp)
         self.rbf2 = RBFLayer(gains.n_neurons, gains.width, gains.centre, sp)
+        self._bind_ablation(gains)
         self._ab1 = (math.exp(-gains.mu1 * h), (1.0 - math.exp(-gains.mu1 * h)) / gains.mu1)
         self._ab2 = (math.exp(-gains.mu2 * h), (1.0 - math.exp(-gains.mu2 * h)) / gains.mu2)
         self.beta_hat1 = self.beta_hat2 = gains.beta_hat0
         self._drag = tuple(x / model.mass for x in model.drag_linear)
         self._rdrag = tuple(d / j for d, j in zip(model.drag_rotational, model.inertia))
+
+    def _bind_ablation(self, gains: AFSMCGains) -> None:
+        """Bind the ablation switches (gains keys, read once here: no branch on the hot path)."""
+        self._frac_step1 = self.frac1.step_f if gains.use_fractional else _no_fractional
+        self._frac_step2 = self.frac2.step_f if gains.use_fractional else _no_fractional
+        self._est1 = self.hgdo1.estimate if gains.use_hgdo else _no_estimate
+        self._est2 = self.hgdo2.estimate if gains.use_hgdo else _no_estimate
+        self._chi1 = self.rbf1.chi_sq_from_sums if gains.use_nn else _no_chi
+        self._chi2 = self.rbf2.chi_sq_from_sums if gains.use_nn else _no_chi
+        self._nn_error_input = gains.nn_input == "error"
 
     def _reset_laws(self, state: State, eta_dot) -> None:
         v = state.v
@@ -111,19 +144,24 @@ class HGDONNAFSMC(CascadeController):
         adx, ady, adz = float(ra[0]), float(ra[1]), float(ra[2])
         ex, ey, ez = p[0] - pdx, p[1] - pdy, p[2] - pdz
         edx, edy, edz = v[0] - vdx, v[1] - vdy, v[2] - vdz
-        I, D = self.frac1.step_f((ex, ey, ez))                       # D^(λ−1) e, D^λ e (eq. 29)
+        I, D = self._frac_step1((ex, ey, ez))                        # D^(λ−1) e, D^λ e (eq. 29)
         Ix, Iy, Iz = I
         Dx, Dy, Dz = D
         v1 = G.v1
         s1x, s1y, s1z = v1 * ex + Ix + edx, v1 * ey + Iy + edy, v1 * ez + Iz + edz   # eq. 29
-        dh0, dh1, dh2 = self.hgdo1.estimate(v[0], v[1], v[2])       # eq. 17
-        # eq. 32–33: Ω1 = [ω, ω_d, ω̇, ω̇_d, ω̈_d]
-        so = (p[0] + p[1] + p[2] + pdx + pdy + pdz + v[0] + v[1] + v[2] + vdx + vdy + vdz
-              + adx + ady + adz)
-        so2 = (p[0] ** 2 + p[1] ** 2 + p[2] ** 2 + pdx * pdx + pdy * pdy + pdz * pdz + v[0] ** 2
-               + v[1] ** 2 + v[2] ** 2 + vdx * vdx + vdy * vdy + vdz * vdz + adx * adx + ady * ady
-               + adz * adz)
-        chi2 = self.rbf1.chi_sq_from_sums(so, so2)
+        dh0, dh1, dh2 = self._est1(v[0], v[1], v[2])                # eq. 17
+        if self._nn_error_input:
+            # deviation (gains nn_input = "error"): Ω1 = [e, ė], so χ does not fade with altitude
+            so = ex + ey + ez + edx + edy + edz
+            so2 = ex * ex + ey * ey + ez * ez + edx * edx + edy * edy + edz * edz
+        else:
+            # eq. 32–33: Ω1 = [ω, ω_d, ω̇, ω̇_d, ω̈_d]
+            so = (p[0] + p[1] + p[2] + pdx + pdy + pdz + v[0] + v[1] + v[2] + vdx + vdy + vdz
+                  + adx + ady + adz)
+            so2 = (p[0] ** 2 + p[1] ** 2 + p[2] ** 2 + pdx * pdx + pdy * pdy + pdz * pdz + v[0] ** 2
+                   + v[1] ** 2 + v[2] ** 2 + vdx * vdx + vdy * vdy + vdz * vdz + adx * adx + ady * ady
+                   + adz * adz)
+        chi2 = self._chi1(so, so2)
         m0, g = self.m0, self.g
         kk = G.k1 + 0.5 + G.g1 * self.beta_hat1 * chi2
         nn = G.g1 * self.beta_hat1 * chi2
@@ -156,21 +194,25 @@ class HGDONNAFSMC(CascadeController):
         ep = pch - eta_d[1]
         ey = (y - eta_d[2] + math.pi) % (2.0 * math.pi) - math.pi
         edr, edp, edy = rd - eta_d_dot[0], pd - eta_d_dot[1], yd - eta_d_dot[2]
-        I, D = self.frac2.step_f((er, ep, ey))
+        I, D = self._frac_step2((er, ep, ey))
         v2 = G.v2
         s2r = v2 * er + I[0] + edr                                  # eq. 29
         s2p = v2 * ep + I[1] + edp
         s2y = v2 * ey + I[2] + edy
         z4, z7, z10 = self._zeta_gyro
         kb0, kb1, kb2 = pd * yd * z4, rd * yd * z7, rd * pd * z10         # K̄ (Section 3)
-        dh0, dh1, dh2 = self.hgdo2.estimate(rd, pd, yd)
+        dh0, dh1, dh2 = self._est2(rd, pd, yd)
         add0, add1, add2 = eta_d_ddot
-        so = r + pch + y + eta_d[0] + eta_d[1] + eta_d[2] + rd + pd + yd + \
-            eta_d_dot[0] + eta_d_dot[1] + eta_d_dot[2] + add0 + add1 + add2
-        so2 = (r * r + pch * pch + y * y + eta_d[0] ** 2 + eta_d[1] ** 2 + eta_d[2] ** 2 + rd * rd
-               + pd * pd + yd * yd + eta_d_dot[0] ** 2 + eta_d_dot[1] ** 2 + eta_d_dot[2] ** 2
-               + add0 * add0 + add1 * add1 + add2 * add2)
-        chi2 = self.rbf2.chi_sq_from_sums(so, so2)
+        if self._nn_error_input:     # deviation: Ω2 = [e_p, ė_p] (see _position_law)
+            so = er + ep + ey + edr + edp + edy
+            so2 = er * er + ep * ep + ey * ey + edr * edr + edp * edp + edy * edy
+        else:
+            so = r + pch + y + eta_d[0] + eta_d[1] + eta_d[2] + rd + pd + yd + \
+                eta_d_dot[0] + eta_d_dot[1] + eta_d_dot[2] + add0 + add1 + add2
+            so2 = (r * r + pch * pch + y * y + eta_d[0] ** 2 + eta_d[1] ** 2 + eta_d[2] ** 2 + rd * rd
+                   + pd * pd + yd * yd + eta_d_dot[0] ** 2 + eta_d_dot[1] ** 2 + eta_d_dot[2] ** 2
+                   + add0 * add0 + add1 * add1 + add2 * add2)
+        chi2 = self._chi2(so, so2)
         J0, J1, J2 = self.J0
         kk = G.k2 + 0.5 + G.g2 * self.beta_hat2 * chi2
         D0, D1, D2 = D
