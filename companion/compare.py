@@ -1,10 +1,14 @@
 """``companion compare``: every controller on one scenario, seed and link, beside the paper.
 
 Flies HGDO-NN-AFSMC, its literal eq. 34 variant, its spread-centre variant, RFBL and NFTSMC
-over MAVLink (the bundled SITL in lockstep), prints the paper's Table 3 layout with the
-paper's printed values beside ours, then RMSE, max, settling time, control effort and % time
-saturated; runs the HGDO ε sweep of the paper's Fig. 2 (ε = 0.01, 0.05, 0.1, 0.5) with the
-estimation RMSE against the SITL's truth; ``--out`` writes a Markdown report with figures.
+with the tuned gains (the scenario's gains file, ``python -m harness.tune``), and HGDO-NN-AFSMC
+with the paper's gains as printed (``gains/paper_as_printed.toml``), over MAVLink (the bundled
+SITL in lockstep), in one mode or both (``--mode both``). Prints the paper's Table 3 layout with
+the paper's printed values beside ours, the tuned-vs-as-printed table (per-axis RMSE of the true
+state), then RMSE, max, settling time, control effort and % time saturated; runs the HGDO ε sweep
+of the paper's Fig. 2 (ε = 0.01, 0.05, 0.1, 0.5) with the estimation RMSE against the SITL's
+truth; ``--out`` writes a Markdown report with figures. ``--ablation`` adds the paired Monte Carlo
+ablation (``python -m harness.ablation``, in-process, started by its command line).
 """
 
 from __future__ import annotations
@@ -22,6 +26,12 @@ import numpy as np
 __all__ = ["main", "CONTROLLERS", "EPS_SWEEP", "PAPER_TABLE3_PRINTED"]
 
 CONTROLLERS = ("hgdo-nn-afsmc", "hgdo-nn-afsmc-literal", "hgdo-nn-afsmc-spread", "rfbl", "nftsmc")
+AS_PRINTED = "paper_as_printed"      # companion/data/gains/paper_as_printed.toml (the paper's gains)
+AS_PRINTED_ROW = "hgdo-nn-afsmc (as printed)"
+# registry name → (controller, variant) of the JSON rows
+ROW_OF = {"hgdo-nn-afsmc": ("hgdo-nn-afsmc", "full"), "hgdo-nn-afsmc-literal": ("hgdo-nn-afsmc", "literal-eq34"),
+          "hgdo-nn-afsmc-spread": ("hgdo-nn-afsmc", "spread-centres"), "rfbl": ("rfbl", "full"),
+          "nftsmc": ("nftsmc", "full"), AS_PRINTED_ROW: ("hgdo-nn-afsmc", "full")}
 EPS_SWEEP = (0.01, 0.05, 0.1, 0.5)
 AXES = ("x", "y", "z", "roll", "pitch", "yaw")
 
@@ -72,6 +82,39 @@ def _truth(log):
     return np.array(t), np.array(d1), np.array(d2)
 
 
+def truth_axes_from_log(log, r) -> dict:
+    """Per-axis error stats of the SITL's true state (the recording's /sitl/truth, 50 Hz, linearly
+    interpolated to the controller's samples) against the reference over the metrics phase;
+    attitude against the filtered command the attitude loop tracks (shared metrics contract)."""
+    from companion.metrics import AXES as MAXES, axis_stats
+    from mavlink_defs.frames import enu_from_ned, euler_from_quat, q_enu_flu_from_ned_frd
+    from mavlink_defs.recording.reader import iter_json
+    tt, pt, qt = [], [], []
+    for t_ns, _, d in iter_json(log, "/sitl/truth"):
+        tt.append(t_ns * 1e-9)
+        pt.append(enu_from_ned(d["p_ned"]))
+        qt.append(q_enu_flu_from_ned_frd(d["q"]))
+    smp = [s for s in r.samples if s.phase == "spiral"] or list(r.samples)
+    ts = np.array([s.state.t for s in smp])
+    if len(tt) < 2 or not ts.size:
+        raise ValueError(f"{log}: no truth channel to compute truth metrics from")
+    tt, pt = np.asarray(tt), np.asarray(pt)
+    p = np.stack([np.interp(ts, tt, pt[:, i]) for i in range(3)], axis=1)
+    iq = np.clip(np.searchsorted(tt, ts), 0, len(tt) - 1)
+    eu = np.array([euler_from_quat(qt[i]) for i in iq])
+    pd = np.array([s.ref.p for s in smp])
+    eud = np.array([s.internals.get("euler_d_filt", s.internals.get("euler_d", (0.0, 0.0, s.ref.yaw)))
+                    for s in smp], float)
+    e = np.concatenate([p - pd, eu - eud], axis=1)
+    e[:, 5] = (e[:, 5] + np.pi) % (2 * np.pi) - np.pi
+    return {ax: axis_stats(e[:, i]).to_json() for i, ax in enumerate(MAXES)}
+
+
+def _truth_of(r, log) -> dict:
+    t = getattr(r, "truth", None)          # the shared contract's FlightResult.truth, when present
+    return t if isinstance(t, dict) and t else truth_axes_from_log(log, r)
+
+
 def _metric_span(r) -> tuple[float, float]:
     """FC-time span the flight's metrics cover (the spiral for a mission), less its first second."""
     ts = [s.state.t for s in r.samples if s.phase == "spiral"] or [s.state.t for s in r.samples]
@@ -112,19 +155,24 @@ def run_compare(scenario: str, mode: str | None, duration: float | None, seed: i
     sc = load_scenario(scenario)
     cc = load_companion_config(sc)
     res = {"scenario": sc.name, "mode": mode or cc.mode, "controllers": {}, "eps_sweep": []}
-    for c in CONTROLLERS:
-        log = os.path.join(logs_dir, f"{sc.name}-{c}.mcap")
-        r = _fly(scenario, c, mode, duration, seed, log)
+    for c in (*CONTROLLERS, AS_PRINTED_ROW):
+        log = os.path.join(logs_dir, f"{sc.name}-{mode or cc.mode}-{c.split()[0]}{'-printed' if c == AS_PRINTED_ROW else ''}.mcap")
+        printed = c == AS_PRINTED_ROW
+        r = _fly(scenario, "hgdo-nn-afsmc" if printed else c, mode, duration, seed, log,
+                 gains=AS_PRINTED if printed else None)
         _, _, _, sat = _internals(log)
         det = r.extra["details"]
         res["controllers"][c] = {
             "completed": r.completed, "reason": r.extra.get("reason", ""), "log": log,
             "max_position_error_m": r.extra.get("max_position_error_m"),
-            "metrics": r.metrics, "steady": r.steady,
+            "metrics": r.metrics, "steady": r.steady, "truth": _truth_of(r, log),
+            "tuning": "as printed" if printed else "tuned",
             "settling_time_s": det["settling_time_s"], "effort": det["effort"],
             "total_variation": det["total_variation"], "pct_saturated": float(100 * sat.mean()) if sat.size else None,
             "controller_step_us": r.extra.get("controller_step_us"), "t_start": r.samples[0].state.t,
             "hgdo_rmse": hgdo_rmse(log, _metric_span(r)) if c.startswith("hgdo") else None}
+        if printed:
+            res["as_printed_gains"] = str(r.extra.get("gains", AS_PRINTED))
         print(f"  flew {c:<24} {'completed' if r.completed else 'NOT completed'}", file=sys.stderr)
     if eps_sweep:
         for eps in EPS_SWEEP:
@@ -185,6 +233,52 @@ def format_tables(res: dict) -> str:
             out.append(f"{e['eps']:8g}{e['d1_rmse']:15.4f}{e['d2_rmse']:17.4f}{pm['x']:9.4f}{pm['y']:9.4f}{pm['z']:9.4f}"
                        + ("" if e["completed"] else "   not completed"))
     return "\n".join(out)
+
+
+def rows_json(results: list[dict]) -> list[dict]:
+    """The contract's ``rows``: one per (mode, controller, variant, tuning), truth and estimate axes."""
+    keep = ("rmse", "mae", "max", "mean")
+    rows = []
+    for res in results:
+        for c, r in res["controllers"].items():
+            ctrl, variant = ROW_OF[c]
+            rows.append({"controller": ctrl, "variant": variant, "tuning": r["tuning"], "mode": res["mode"],
+                         "completed": r["completed"],
+                         "truth": {a: {k: r["truth"][a][k] for k in keep} for a in AXES},
+                         "estimate": {a: {k: r["metrics"][a][k] for k in keep} for a in AXES}})
+    return rows
+
+
+def format_rows(results: list[dict]) -> str:
+    """Tuned vs as printed: per-axis RMSE of the TRUE state (FC estimate's 3-D RMSE beside it)."""
+    out = ["Tuned (harness/tune.py, same tuner, budget and cost for every controller) vs the paper's gains as "
+           "printed — RMSE over the metrics phase, TRUE state [m, rad]; est 3-D = the FC estimate's 3-D RMSE", "",
+           f"{'mode':<9}{'controller':<22}{'variant':<16}{'tuning':<11}" + "".join(f"{a:>8}" for a in AXES)
+           + f"{'3-D':>8}{'est 3-D':>9}  completed"]
+    for row in rows_json(results):
+        t, e = row["truth"], row["estimate"]
+        r3 = math.sqrt(sum(t[a]["rmse"] ** 2 for a in ("x", "y", "z")))
+        e3 = math.sqrt(sum(e[a]["rmse"] ** 2 for a in ("x", "y", "z")))
+        out.append(f"{row['mode']:<9}{row['controller']:<22}{row['variant']:<16}{row['tuning']:<11}"
+                   + "".join(f"{t[a]['rmse']:8.4f}" for a in AXES) + f"{r3:8.4f}{e3:9.4f}  {row['completed']}")
+    return "\n".join(out)
+
+
+def run_ablation_subprocess(scenario: str, runs: int, duration: float | None, workers: int | None,
+                            seed: int) -> dict:
+    """``python -m harness.ablation`` by its command line (harness imports sitl; companion never does)."""
+    import subprocess
+    with tempfile.TemporaryDirectory(prefix="ablation-") as d:
+        path = os.path.join(d, "ablation.json")
+        cmd = [sys.executable, "-m", "harness.ablation", "--scenario", scenario, "--runs", str(runs),
+               "--seed", str(seed), "--json", path]
+        cmd += ["--duration", f"{duration:g}"] if duration else []
+        cmd += ["--workers", str(workers)] if workers else []
+        rc = subprocess.call(cmd, stdout=subprocess.DEVNULL)
+        if rc != 0 or not os.path.exists(path):
+            raise RuntimeError(f"harness.ablation exited with {rc}")
+        with open(path) as fh:
+            return json.load(fh)
 
 
 def _figures(res: dict, out: Path) -> list[str]:
@@ -272,18 +366,54 @@ DIFFERENCES = """\
   not say whether its means do."""
 
 
+def _report_md(a, results: list[dict], text: str, out: Path) -> None:
+    figs = _figures(results[0], out)
+    md = [f"# {results[0]['scenario']} scenario, {', '.join(r['mode'] for r in results)} mode: ours beside the paper",
+          "", f"Produced by `companion compare --scenario {a.scenario}"
+          + (f" --mode {a.mode}" if a.mode else "") + (f" --duration {a.duration:g}" if a.duration else "")
+          + (" --ablation" if a.ablation else "") + f" --out {a.out}`. Recordings in `logs/`.", "",
+          "```text", text, "```", "", "## Declared assumptions", "", *_assumptions(a.scenario), "",
+          "## Where our numbers differ from the paper's, and why", "", DIFFERENCES, "", "## Figures", ""]
+    md += [f"![{f}]({f})" for f in figs]
+    (out / "report.md").write_text("\n".join(md) + "\n")
+    print(f"report: {out / 'report.md'}")
+
+
+def _write_json(path: str, results: list[dict], ablation: dict | None) -> None:
+    out_json = {"scenario": results[0]["scenario"], "metrics_source": "truth", "rows": rows_json(results),
+                "ablation": [] if ablation is None else ablation["ablation"], "per_mode": results,
+                "paper_table3": [{"group": g, "row": r, "axis": ax, "rfbl": rf, "nftsmc": nf, "hgdo-nn-afsmc": hg}
+                                 for g, r, ax, rf, nf, hg in PAPER_TABLE3_PRINTED]}
+    if ablation is not None:
+        out_json["ablation_setup"] = {k: ablation[k] for k in ("n_draws", "seed", "modes", "duration", "around",
+                                                               "gains", "condition", "metrics_source")}
+    tmpf = f"{path}.tmp{os.getpid()}"
+    with open(tmpf, "w") as f:
+        json.dump(out_json, f, indent=2)
+    os.replace(tmpf, path)
+
+
 def main(argv: list[str] | None = None) -> int:
     import argparse
     ap = argparse.ArgumentParser(prog="companion compare", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--scenario", default="paper")
-    ap.add_argument("--mode", choices=("actuator", "attitude"), default=None)
+    ap.add_argument("--mode", choices=("actuator", "attitude", "both"), default=None)
     ap.add_argument("--duration", type=float, default=None, help="flight length override [s]")
     ap.add_argument("--seed", type=int, default=None)
     ap.add_argument("--no-eps-sweep", action="store_true", help="skip the HGDO ε sweep")
+    ap.add_argument("--ablation", action="store_true",
+                    help="paired Monte Carlo ablation: full / −NN / −HGDO / −fractional / literal eq. 34 / "
+                         "spread centres, both modes (python -m harness.ablation)")
+    ap.add_argument("--ablation-runs", type=int, default=10, help="paired draws per mode for --ablation")
+    ap.add_argument("--workers", type=int, default=None, help="--ablation: local processes")
     ap.add_argument("--json", dest="json_path", default=None, metavar="PATH")
     ap.add_argument("--out", default=None, metavar="DIR", help="write report.md, figures and the recordings here")
     a = ap.parse_args(argv)
+    if a.ablation_runs < 1:
+        print("companion compare: --ablation-runs must be at least 1", file=sys.stderr)
+        return 2
+    modes = ("actuator", "attitude") if a.mode == "both" else (a.mode,)
     tmp = None
     if a.out:
         out = Path(a.out)
@@ -293,32 +423,23 @@ def main(argv: list[str] | None = None) -> int:
         tmp = tempfile.TemporaryDirectory(prefix="compare-")
         logs = tmp.name
     try:
-        res = run_compare(a.scenario, a.mode, a.duration, a.seed, logs, not a.no_eps_sweep)
-        text = format_tables(res)
+        results = [run_compare(a.scenario, m, a.duration, a.seed, logs, not a.no_eps_sweep) for m in modes]
+        text = "\n\n".join([*(format_tables(r) for r in results), format_rows(results)])
+        ablation = None
+        if a.ablation:
+            ablation = run_ablation_subprocess(a.scenario, a.ablation_runs, a.duration, a.workers,
+                                               1 if a.seed is None else a.seed)
+            text += "\n\n" + ablation.get("table", "")
         print(text)
         if a.out:
-            figs = _figures(res, out)
-            md = [f"# {res['scenario']} scenario, {res['mode']} mode: ours beside the paper", "",
-                  f"Produced by `companion compare --scenario {a.scenario}"
-                  + (f" --mode {a.mode}" if a.mode else "") + (f" --duration {a.duration:g}" if a.duration else "")
-                  + f" --out {a.out}`. Recordings in `logs/`.", "", "```text", text, "```", "",
-                  "## Declared assumptions", "", *_assumptions(a.scenario), "",
-                  "## Where our numbers differ from the paper's, and why", "", DIFFERENCES, "", "## Figures", ""]
-            md += [f"![{f}]({f})" for f in figs]
-            (out / "report.md").write_text("\n".join(md) + "\n")
-            print(f"report: {out / 'report.md'}")
+            _report_md(a, results, text, out)
         if a.json_path:
-            out_json = dict(res)
-            out_json["paper_table3"] = [{"group": g, "row": r, "axis": ax, "rfbl": rf, "nftsmc": nf,
-                                         "hgdo-nn-afsmc": hg} for g, r, ax, rf, nf, hg in PAPER_TABLE3_PRINTED]
-            tmpf = f"{a.json_path}.tmp{os.getpid()}"
-            with open(tmpf, "w") as f:
-                json.dump(out_json, f, indent=2)
-            os.replace(tmpf, a.json_path)
+            _write_json(a.json_path, results, ablation)
     finally:
         if tmp is not None:
             tmp.cleanup()
-    return 0 if all(c["completed"] for c in res["controllers"].values()) else 1
+    tuned = [c for r in results for c in r["controllers"].values() if c["tuning"] == "tuned"]
+    return 0 if all(c["completed"] for c in tuned) else 1
 
 
 if __name__ == "__main__":

@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["fly_truth", "rmse_3d", "AXES"]
+__all__ = ["AXES", "fly_truth", "rmse_3d"]
 
 AXES = ("x", "y", "z", "roll", "pitch", "yaw")
 RMSE_CAP_M = 5.0     # m: a flight that left the trajectory counts this much, not inf/NaN
@@ -30,15 +30,20 @@ def rmse_3d(axes: dict) -> float:
     return v if math.isfinite(v) and v < RMSE_CAP_M else RMSE_CAP_M
 
 
-def _fly_recording_truth(sc, controller, mode, seed, duration, gains):
-    """``fly_in_process`` with the true state sampled at every state message (fallback path)."""
-    import harness.engine as engine
+def _fly_recording_truth(sc, controller, mode, seed, duration, gains, payload_drop_s=None):
+    """``fly_in_process`` with the true state sampled at every state message (fallback path), and
+    an optional payload drop at sim time ``payload_drop_s`` [s] the companion is not told of."""
+    from harness import engine
     from sitl.runner import Runner
     truth: dict[int, tuple] = {}
+    drop_us = None if payload_drop_s is None else int(payload_drop_s * 1e6)
 
     class _TruthRunner(Runner):
         def steps(self):
+            dropped = False
             for w in super().steps():
+                if drop_us is not None and not dropped and self.t_us >= drop_us:
+                    dropped = self.veh.release_payload() or True
                 tr = self.veh.truth()
                 truth[self.t_us] = (tr["p_ned"], tr["q"])
                 yield w
@@ -59,7 +64,7 @@ def _truth_axes(r, truth: dict[int, tuple]) -> dict:
     smp = _metric_samples(r)
     p, pd, eu, eud = [], [], [], []
     for s in smp:
-        tr = truth.get(int(round(s.state.t * 1e6)))
+        tr = truth.get(round(s.state.t * 1e6))
         if tr is None:
             continue
         p.append(enu_from_ned(tr[0]))
@@ -88,7 +93,8 @@ def _effort(r, sc, mode: str) -> float:
 
 
 def fly_truth(scenario, controller: str, mode: str, *, seed: int | None = None,
-              duration: float | None = None, gains: str | None = None) -> dict[str, Any]:
+              duration: float | None = None, gains: str | None = None,
+              payload_drop_s: float | None = None) -> dict[str, Any]:
     """Fly once in-process; truth/estimate metrics as a plain dict (module doc).
 
     Parameters
@@ -103,12 +109,14 @@ def fly_truth(scenario, controller: str, mode: str, *, seed: int | None = None,
         Spiral length override [s].
     gains : str, optional
         Gains file (name or path); default the scenario's.
+    payload_drop_s : float, optional
+        Sim time [s] at which the SITL drops the payload, unannounced (an unmodelled mass change).
     """
     from mavlink_defs.scenario import Scenario, load_scenario
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
     out: dict[str, Any] = {"controller": controller, "mode": mode}
     try:
-        r, truth = _fly_recording_truth(sc, controller, mode, seed, duration, gains)
+        r, truth = _fly_recording_truth(sc, controller, mode, seed, duration, gains, payload_drop_s)
         axes = r.truth if isinstance(getattr(r, "truth", None), dict) else _truth_axes(r, truth)
     except Exception as e:  # noqa: BLE001 — a gain set that breaks the flight is a result, not an error
         out.update(completed=False, crashed=True, reason=f"{type(e).__name__}: {e}"[:300], truth=None,

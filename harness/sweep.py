@@ -36,50 +36,69 @@ def draw(seed: int, index: int, spread: float = 0.2) -> dict:
     return d
 
 
-def _scenario_with(scenario_name: str, d: dict):
+def scenario_with(scenario_name: str, d: dict, around: str = "nominal"):
+    """The scenario with draw ``d`` applied: plant factors = the draw (``around="nominal"``, ±20 %
+    about the vehicle file) or the scenario's declared factors × the draw (``"scenario"``: e.g. the
+    paper's +50 % inertia, +25 % drag kept, spread about them); disturbance phase from the draw."""
     from mavlink_defs.scenario import load_scenario
     sc = load_scenario(scenario_name)
     sitl = json.loads(json.dumps(sc.sitl))           # deep copy of the raw [sitl] table
-    sitl["uncertainty"] = {k: d[k] for k in UNCERTAIN}
+    base = sitl.get("uncertainty", {}) if around == "scenario" else {}
+    sitl["uncertainty"] = {k: float(base.get(k, 1.0)) * d[k] for k in UNCERTAIN}
     sitl.setdefault("disturbance", {})["phase_s"] = d["disturbance_phase_s"]
     return dataclasses.replace(sc, sitl=sitl)
 
 
 def run_one(spec: dict) -> dict:
-    """One (draw, controller) flight in-process; returns the seed-determined result entry."""
-    from harness.engine import fly_in_process
-    sc = _scenario_with(spec["scenario"], spec["draw"])
+    """One (draw, controller) flight in-process; returns the seed-determined result entry.
+
+    ``metrics`` and ``spiral_rmse`` are truth (the SITL's true state); ``estimate`` beside them.
+    A flight that raised counts ``spiral_rmse`` = ``harness.flights.RMSE_CAP_M``.
+    """
+    from harness.flights import fly_truth
+    sc = scenario_with(spec["scenario"], spec["draw"], spec.get("around", "nominal"))
     entry = {"run": spec["run"], "controller": spec["controller"], "mode": spec["mode"], "draw": spec["draw"]}
-    try:
-        r = fly_in_process(sc, spec["controller"], spec["mode"], seed=spec["draw"]["noise_seed"],
-                           duration=spec.get("duration"))
-    except Exception as e:          # a crash in flight (e.g. landing never finished) is a result
-        entry.update(completed=False, crashed=True, fly_away=False, reason=f"{type(e).__name__}: {e}",
-                     metrics=None, spiral_rmse=None)
-        return entry
-    m = r.metrics
-    e_max = max(m[a]["max"] for a in ("x", "y", "z"))
-    rmse = math.sqrt(sum(m[a]["rmse"] ** 2 for a in ("x", "y", "z")))
-    entry.update(completed=bool(r.completed), crashed=not r.completed, fly_away=bool(e_max > FLY_AWAY_M),
-                 reason="", metrics=m, spiral_rmse=rmse)
+    r = fly_truth(sc, spec["controller"], spec["mode"], seed=spec["draw"]["noise_seed"],
+                  duration=spec.get("duration"), gains=spec.get("gains"),
+                  payload_drop_s=spec.get("payload_drop_s"))
+    m = r["truth"]
+    e_max = max(m[a]["max"] for a in ("x", "y", "z")) if m else math.inf
+    entry.update(completed=r["completed"], crashed=r["crashed"] or not r["completed"],
+                 fly_away=bool(e_max > FLY_AWAY_M), reason=r["reason"], metrics=m, estimate=r["estimate"],
+                 metrics_source="truth", spiral_rmse=r["rmse_3d"])
     return entry
 
 
-def make_specs(scenario: str, runs: int, seed: int, controllers, mode: str, duration) -> list[dict]:
+def make_specs(scenario: str, runs: int, seed: int, controllers, mode: str, duration,
+               around: str = "nominal") -> list[dict]:
+    """One spec per (draw, controller): every controller flies the same ``runs`` draws."""
     return [{"scenario": scenario, "run": i, "controller": c, "mode": mode, "draw": draw(seed, i),
-             "duration": duration} for i in range(runs) for c in controllers]
+             "duration": duration, "around": around} for i in range(runs) for c in controllers]
 
 
 def summarize(entries: list[dict]) -> dict:
+    """Per controller: runs, crashed, fly-aways, and median / p95 / worst spiral 3-D RMSE (truth, m)."""
+    from harness.paired import spread_stats
     out = {}
     for c in sorted({e["controller"] for e in entries}):
         es = [e for e in entries if e["controller"] == c]
-        ok = np.array([e["spiral_rmse"] for e in es if e["spiral_rmse"] is not None], dtype=float)
+        st = spread_stats([e["spiral_rmse"] for e in es])
         out[c] = {"runs": len(es), "crashed": sum(e["crashed"] for e in es),
                   "fly_away": sum(e["fly_away"] for e in es),
-                  "spiral_rmse_m": {"median": float(np.median(ok)) if ok.size else None,
-                                    "p95": float(np.percentile(ok, 95)) if ok.size else None,
-                                    "worst": float(ok.max()) if ok.size else None}}
+                  "spiral_rmse_m": {k: st[k] for k in ("median", "p95", "worst")}}
+    return out
+
+
+def paired(entries: list[dict], ours: str = "hgdo-nn-afsmc") -> dict:
+    """``{"<baseline>": {"improvement_pct": {"median", "ci95", "n"}}}``: per-draw 100·(b − ours)/b of
+    the spiral 3-D RMSE (truth), every baseline against ``ours`` on the same draws."""
+    from harness.paired import improvement_pct
+    by = {(e["controller"], e["run"]): e["spiral_rmse"] for e in entries}
+    runs = sorted({e["run"] for e in entries})
+    out = {}
+    for c in sorted({e["controller"] for e in entries} - {ours}):
+        both = [r for r in runs if (ours, r) in by and (c, r) in by]
+        out[c] = {"improvement_pct": improvement_pct([by[(ours, r)] for r in both], [by[(c, r)] for r in both])}
     return out
 
 
@@ -94,14 +113,15 @@ def _progress(total: int):
         return _P()
 
 
-def run_local(specs: list[dict], workers: int | None = None) -> list[dict]:
-    """Every spec on a local process pool (all cores by default), results in spec order."""
+def run_local(specs: list[dict], workers: int | None = None, fn=None) -> list[dict]:
+    """``fn`` (default ``run_one``) of every spec on a local process pool (all cores by default),
+    results in spec order."""
     import multiprocessing as mp
     bar = _progress(len(specs))
     out = []
     ctx = mp.get_context("spawn")     # clean interpreters: no inherited sockets or threads
     with ctx.Pool(processes=workers or os.cpu_count() or 1) as pool:
-        for e in pool.imap(run_one, specs):
+        for e in pool.imap(fn or run_one, specs):
             out.append(e)
             bar.update(1)
     bar.close()
@@ -142,6 +162,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=1, help="campaign seed (every draw derives from it)")
     ap.add_argument("--duration", type=float, default=None, help="spiral length override [s]")
     ap.add_argument("--workers", type=int, default=None, help="local engine: processes (default: all cores)")
+    ap.add_argument("--around", choices=("nominal", "scenario"), default="nominal",
+                    help="plant spread about the vehicle file (nominal) or the scenario's declared factors")
     ap.add_argument("--json", dest="json_path", default=None)
     a = ap.parse_args(argv)
     if a.runs < 1:
@@ -154,21 +176,27 @@ def main(argv: list[str] | None = None) -> int:
         print(f"companion sweep: unknown controller {bad[0]!r}; valid: {', '.join(controller_names())}",
               file=sys.stderr)
         return 2
-    specs = make_specs(a.scenario, a.runs, a.seed, controllers, a.mode, a.duration)
+    specs = make_specs(a.scenario, a.runs, a.seed, controllers, a.mode, a.duration, a.around)
     t0 = time.monotonic()
     runs = run_local(specs, a.workers) if a.engine == "local" else run_ray(specs, a.address)
     wall = time.monotonic() - t0
     runs.sort(key=lambda e: (e["run"], e["controller"]))
     summary = summarize(runs)
+    pair = paired(runs) if "hgdo-nn-afsmc" in controllers else {}
     print(f"{a.runs} draws x {len(controllers)} controllers, {a.scenario} / {a.mode}, engine {a.engine}: "
           f"{wall:.1f} s ({len(specs) / wall:.2f} flights/s)")
-    print(f"{'controller':<24} {'median':>8} {'p95':>8} {'worst':>8}  crashed  fly-away   (spiral 3-D RMSE, m)")
+    print(f"{'controller':<24} {'median':>8} {'p95':>8} {'worst':>8}  crashed  fly-away   (spiral 3-D RMSE, truth, m)")
     for c, s in summary.items():
         r = s["spiral_rmse_m"]
         f = (lambda x: f"{x:8.4f}" if x is not None else f"{'-':>8}")
         print(f"{c:<24} {f(r['median'])} {f(r['p95'])} {f(r['worst'])}  {s['crashed']:7d}  {s['fly_away']:8d}")
+    from harness.paired import fmt_ci
+    for c, v in pair.items():
+        print(f"hgdo-nn-afsmc vs {c:<12} improvement {fmt_ci(v['improvement_pct'], unit=' %')} "
+              f"(median, bootstrap 95 % CI, {v['improvement_pct']['n']} paired draws)")
     if a.json_path:
-        out = {"runs": runs, "summary": summary,
+        out = {"runs": runs, "summary": summary, "paired": pair, "metrics_source": "truth",
+               "scenario": a.scenario, "mode": a.mode, "seed": a.seed, "n_draws": a.runs, "duration": a.duration,
                "timing": {"engine": a.engine, "wall_s": wall, "flights": len(specs),
                           "flights_per_s": len(specs) / wall}}
         tmp = f"{a.json_path}.tmp{os.getpid()}"

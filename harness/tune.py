@@ -39,14 +39,14 @@ __all__ = ["TUNED", "START", "AS_PRINTED", "start_point", "cost_of", "tune_contr
 AS_PRINTED = GAINS_DIR / "paper_as_printed.toml"     # the paper's printed gains (hand-written)
 
 TUNED = {
-    "hgdo-nn-afsmc": ("k1", "v1", "k2", "v2", "eps1"),
-    "rfbl": ("kp_pos", "kd_pos", "krob_z", "kp_att", "kd_att"),
-    "nftsmc": ("beta_pos", "klin_pos", "kreach_pos", "kreach_z", "klin_att"),
+    "hgdo-nn-afsmc": ("k1", "k1_xy", "v1", "k2", "v2", "eps1"),
+    "rfbl": ("kp_pos", "kd_pos", "krob_pos", "krob_z", "kp_att", "kd_att"),
+    "nftsmc": ("beta_pos", "klin_pos", "kreach_pos", "kreach_z", "kreach_att", "klin_att"),
 }
 
 _COMMON = dict(filter_wn=20.0, filter_zeta=0.9, tilt_max=0.6, thrust_max_frac=0.85)
 START = {
-    "hgdo-nn-afsmc": dict(eps1=0.3, eps2=0.05, k1=5.0, k2=0.3, g1=0.2, g2=0.2, mu1=0.7, mu2=0.7,
+    "hgdo-nn-afsmc": dict(eps1=0.3, eps2=0.05, k1=5.0, k1_xy=5.0, k2=0.3, g1=0.2, g2=0.2, mu1=0.7, mu2=0.7,
                           n_neurons=40, width=4.0, centre=0.0, spread=10.0, beta_hat0=0.0, v1=0.8, v2=6.0,
                           lam=0.7, frac_wh=100.0, frac_wlp=10.0, **_COMMON),
     "rfbl": dict(kp_pos=2.0, kd_pos=2.5, krob_pos=0.5, krob_z=3.0, phi_pos=0.2, kp_att=100.0, kd_att=15.0,
