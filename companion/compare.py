@@ -371,7 +371,9 @@ def _report_md(a, results: list[dict], text: str, out: Path) -> None:
     md = [f"# {results[0]['scenario']} scenario, {', '.join(r['mode'] for r in results)} mode: ours beside the paper",
           "", f"Produced by `companion compare --scenario {a.scenario}"
           + (f" --mode {a.mode}" if a.mode else "") + (f" --duration {a.duration:g}" if a.duration else "")
-          + (" --ablation" if a.ablation else "") + f" --out {a.out}`. Recordings in `logs/`.", "",
+          + (f" --ablation --ablation-runs {a.ablation_runs}" if a.ablation else "")
+          + (f" --ablation-duration {a.ablation_duration:g}" if a.ablation and a.ablation_duration else "")
+          + f" --out {a.out}`. Recordings in `logs/`.", "",
           "```text", text, "```", "", "## Declared assumptions", "", *_assumptions(a.scenario), "",
           "## Where our numbers differ from the paper's, and why", "", DIFFERENCES, "", "## Figures", ""]
     md += [f"![{f}]({f})" for f in figs]
@@ -406,6 +408,8 @@ def main(argv: list[str] | None = None) -> int:
                     help="paired Monte Carlo ablation: full / −NN / −HGDO / −fractional / literal eq. 34 / "
                          "spread centres, both modes (python -m harness.ablation)")
     ap.add_argument("--ablation-runs", type=int, default=10, help="paired draws per mode for --ablation")
+    ap.add_argument("--ablation-duration", type=float, default=None,
+                    help="--ablation: spiral length override [s] (default: --duration)")
     ap.add_argument("--workers", type=int, default=None, help="--ablation: local processes")
     ap.add_argument("--json", dest="json_path", default=None, metavar="PATH")
     ap.add_argument("--out", default=None, metavar="DIR", help="write report.md, figures and the recordings here")
@@ -427,7 +431,8 @@ def main(argv: list[str] | None = None) -> int:
         text = "\n\n".join([*(format_tables(r) for r in results), format_rows(results)])
         ablation = None
         if a.ablation:
-            ablation = run_ablation_subprocess(a.scenario, a.ablation_runs, a.duration, a.workers,
+            ablation = run_ablation_subprocess(a.scenario, a.ablation_runs, a.ablation_duration or a.duration,
+                                               a.workers,
                                                1 if a.seed is None else a.seed)
             text += "\n\n" + ablation.get("table", "")
         print(text)

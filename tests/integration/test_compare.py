@@ -8,7 +8,7 @@ import sys
 
 import pytest
 
-from companion.compare import CONTROLLERS, EPS_SWEEP, PAPER_TABLE3_PRINTED
+from companion.compare import AS_PRINTED_ROW, CONTROLLERS, EPS_SWEEP, PAPER_TABLE3_PRINTED
 
 pytestmark = pytest.mark.integration
 
@@ -23,9 +23,9 @@ def test_compare_paper_short(tmp_path):
         assert label in text
         for v in (rf, nf, hg):
             assert f"{v:.4f}" in text
-    r = json.loads(js.read_text())
-    assert set(r["controllers"]) == set(CONTROLLERS)
-    assert all(c["completed"] for c in r["controllers"].values())
+    r = json.loads(js.read_text())["per_mode"][0]
+    assert set(r["controllers"]) == {*CONTROLLERS, AS_PRINTED_ROW}
+    assert all(c["completed"] for c in r["controllers"].values() if c["tuning"] == "tuned")
     assert [e["eps"] for e in r["eps_sweep"]] == list(EPS_SWEEP)
     # a slower observer tracks the disturbance worse (Fig. 2's point)
     d1 = [e["d1_rmse"] for e in r["eps_sweep"]]
