@@ -23,6 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
+from companion.errors import CompanionError
+
 __all__ = ["main", "CONTROLLERS", "EPS_SWEEP", "PAPER_TABLE3_PRINTED"]
 
 CONTROLLERS = ("hgdo-nn-afsmc", "hgdo-nn-afsmc-literal", "hgdo-nn-afsmc-spread", "rfbl", "nftsmc")
@@ -158,8 +160,17 @@ def run_compare(scenario: str, mode: str | None, duration: float | None, seed: i
     for c in (*CONTROLLERS, AS_PRINTED_ROW):
         log = os.path.join(logs_dir, f"{sc.name}-{mode or cc.mode}-{c.split()[0]}{'-printed' if c == AS_PRINTED_ROW else ''}.mcap")
         printed = c == AS_PRINTED_ROW
-        r = _fly(scenario, "hgdo-nn-afsmc" if printed else c, mode, duration, seed, log,
-                 gains=AS_PRINTED if printed else None)
+        try:
+            r = _fly(scenario, "hgdo-nn-afsmc" if printed else c, mode, duration, seed, log,
+                     gains=AS_PRINTED if printed else None)
+        except CompanionError as e:
+            if not printed:
+                raise
+            # the paper's gains need not fly every vehicle (delivery: k2 = 270 against a 30 ms motor lag)
+            res["controllers"][c] = {"completed": False, "reason": str(e), "tuning": "as printed", "log": None,
+                                     "truth": None, "metrics": None}
+            print(f"  flew {c:<24} failed: {e}", file=sys.stderr)
+            continue
         _, _, _, sat = _internals(log)
         det = r.extra["details"]
         res["controllers"][c] = {
@@ -218,11 +229,12 @@ def format_tables(res: dict) -> str:
         out.append(f"{c:<24}{r['effort']:16.4g}{r['total_variation']:12.4g}{r['pct_saturated']:13.1f}"
                    f"{st:9.1f}{PAPER_TABLE4_MS[fam]:9.2f}{str(r['completed']):>11}")
     out += ["", "What each controller did:"]
-    for c in CONTROLLERS:
+    for c in C:
         r = C[c]
+        err = r.get("max_position_error_m")
         out.append(f"  {c:<24} " + ("flew the trajectory and completed the sequence" if r["completed"]
                                     else f"did not complete: {r['reason'] or 'sequence not finished'}")
-                   + f" (max position error {r['max_position_error_m']:.2f} m)")
+                   + (f" (max position error {err:.2f} m)" if err is not None else ""))
     if res["eps_sweep"]:
         out += ["", "HGDO ε sweep (paper Fig. 2): estimation RMSE of d̂ against the SITL's true δa/m and J⁻¹δb "
                 "(the HGDO estimates the lumped disturbance, model error included), over the metrics phase "
@@ -244,8 +256,8 @@ def rows_json(results: list[dict]) -> list[dict]:
             ctrl, variant = ROW_OF[c]
             rows.append({"controller": ctrl, "variant": variant, "tuning": r["tuning"], "mode": res["mode"],
                          "completed": r["completed"],
-                         "truth": {a: {k: r["truth"][a][k] for k in keep} for a in AXES},
-                         "estimate": {a: {k: r["metrics"][a][k] for k in keep} for a in AXES}})
+                         "truth": r["truth"] and {a: {k: r["truth"][a][k] for k in keep} for a in AXES},
+                         "estimate": r["metrics"] and {a: {k: r["metrics"][a][k] for k in keep} for a in AXES}})
     return rows
 
 
@@ -257,6 +269,10 @@ def format_rows(results: list[dict]) -> str:
            + f"{'3-D':>8}{'est 3-D':>9}  completed"]
     for row in rows_json(results):
         t, e = row["truth"], row["estimate"]
+        if t is None:
+            out.append(f"{row['mode']:<9}{row['controller']:<22}{row['variant']:<16}{row['tuning']:<11}"
+                       "  flight failed (see 'What each controller did')")
+            continue
         r3 = math.sqrt(sum(t[a]["rmse"] ** 2 for a in ("x", "y", "z")))
         e3 = math.sqrt(sum(e[a]["rmse"] ** 2 for a in ("x", "y", "z")))
         out.append(f"{row['mode']:<9}{row['controller']:<22}{row['variant']:<16}{row['tuning']:<11}"
