@@ -38,6 +38,7 @@ VARIANTS = {
 EXTRA_VARIANTS = {
     "nn-error-input": {"nn_input": "error"},
     "nn-error-gain-x100": {"nn_input": "error", "g1": "x100", "g2": "x100"},
+    "nn-error-g1-x100": {"nn_input": "error", "g1": "x100"},
 }
 CONDITIONS = ("none", "eps10", "payload-drop", "motor-failure")
 PAYLOAD_DROP_INTO_SPIRAL_S = 8.0     # s after the spiral starts (0.5 s pre-stream + take-off before it)
@@ -128,7 +129,7 @@ def format_ablation(res: dict) -> str:
     """Table: per mode and variant, median / p95 3-D RMSE and the paired difference from full."""
     from harness.paired import fmt_ci
     out = [f"Ablation, {res['scenario']} (condition {res['condition']}), {res['n_draws']} paired draws per mode, "
-           f"spiral {res['duration'] or 'as declared'} s; 3-D position RMSE of the TRUE state [cm]; "
+           f"flight {res['duration'] or 'as declared'} s; 3-D position RMSE of the TRUE state [cm]; "
            "Δ = variant − full, median [bootstrap 95 % CI] [cm]",
            f"{'mode':<9}{'variant':<20}{'median':>8}{'p95':>8}{'crashed':>8}   Δ vs full"]
     for a in res["ablation"]:
