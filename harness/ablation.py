@@ -4,7 +4,8 @@ Variants (gains keys of the "hgdo-nn-afsmc" table, read once at construction, af
 ``full`` (the tuned controller), ``-nn`` (use_nn = false), ``-hgdo`` (use_hgdo = false),
 ``-fractional`` (use_fractional = false), ``literal-eq34`` (literal = true), ``spread-centres``
 (spread_centres = true); ``nn-error-input`` (nn_input = "error", a declared deviation) and
-``nn-gain-x<k>`` (𝔤1, 𝔤2 × k) are offered for issue 15 item 3. Every variant flies the same draws
+``nn-error-gain-x100`` (also 𝔤1, 𝔤2 × 100) and ``nn-error-g1-x100`` (𝔤1 × 100 only) are offered for
+issue 15 item 3. Every variant flies the same draws
 (``harness.sweep.draw``: plant spread, disturbance phase, noise seed) in each mode; per draw the
 3-D position RMSE of the true state over the metrics phase is taken, and each variant's paired
 difference from ``full`` is reported as median and bootstrap 95 % interval (``harness.paired``).
