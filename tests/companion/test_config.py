@@ -23,7 +23,8 @@ def test_bundled_scenarios_and_gains_load(name):
 
 
 def test_paper_gains_are_the_papers():
-    g = load_gains("paper").for_controller("hgdo-nn-afsmc")
+    # the paper's printed gains; gains/paper.toml is the tuner's output (harness/tune.py)
+    g = load_gains("paper_as_printed").for_controller("hgdo-nn-afsmc")
     assert (g.eps1, g.eps2, g.k1, g.k2, g.g1, g.g2, g.mu1, g.mu2, g.n_neurons, g.centre, g.width) == \
         (0.01, 0.01, 250.0, 270.0, 0.2, 0.2, 0.7, 0.7, 40, 0.0, 4.0)
 
