@@ -51,6 +51,9 @@ def _add_tools(sub) -> None:
     p.add_argument("file")
     p.add_argument("--out", default=None, metavar="DIR", help="write PNG figures here")
     p.add_argument("--json", dest="json_path", default=None, metavar="PATH", help="write the metrics as JSON")
+    p.add_argument("--window", type=float, nargs=2, default=None, metavar=("START", "END"),
+                   help="steady window [s of flight time, from the spiral start on missions] instead of the "
+                        "scenario's; one the flight does not cover is an error")
     p = sub.add_parser("replay", help="re-send a recorded flight (--to) or re-check its controller (--check)")
     p.add_argument("file")
     g = p.add_mutually_exclusive_group(required=True)
@@ -92,7 +95,6 @@ def _write_json_atomic(path: str, data: dict) -> None:
 def _fly(args) -> int:
     from companion.errors import CompanionError
     from companion.flight import FlightOptions, fly
-    from companion.metrics import format_table
     from mavlink_defs.config import ConfigError
 
     log_path = None if args.log_path is None else ("" if args.log_path.lower() == "none" else args.log_path)
@@ -122,9 +124,7 @@ def _fly(args) -> int:
     print(f"{res.scenario} / {res.controller} / {res.mode}: "
           f"{'completed' if res.completed else 'NOT completed'}, {res.sim_s:.1f} s flown in {res.wall_s:.1f} s "
           f"(×{res.sim_s / max(res.wall_s, 1e-9):.1f} real time)")
-    print(f"errors over the {'spiral phase' if res.extra.get('phase_metrics') == 'spiral' else 'whole flight'} "
-          f"(m, rad); 'win mae' over the steady window {res.extra['steady_window_s']} s")
-    print(format_table(res.table))
+    print(res.metrics_text())
     imp = res.extra.get("impairment")
     if imp:
         print(f"link impaired ({imp['spec']}): {imp.get('a_to_b', 0)} datagrams SITL→companion, "
@@ -142,11 +142,11 @@ def _fly(args) -> int:
 
 
 def _report(args) -> int:
-    from companion.metrics import format_table
+    from companion.flight_metrics import metrics_text
     from companion.report import report
-    m, js, figs = report(args.file, args.out)
+    sm, js, figs = report(args.file, args.out, args.window)
     print(f"{js['scenario']} / {js['controller']} / {js['mode']}: {args.file}")
-    print(format_table(m))
+    print(metrics_text(sm.contract, sm.steady, sm.extra))
     for f in figs:
         print(f"figure: {f}")
     if args.json_path:
