@@ -168,7 +168,7 @@ def run_compare(scenario: str, mode: str | None, duration: float | None, seed: i
                 raise
             # the paper's gains need not fly every vehicle (delivery: k2 = 270 against a 30 ms motor lag)
             res["controllers"][c] = {"completed": False, "reason": str(e), "tuning": "as printed", "log": None,
-                                     "truth": None, "metrics": None}
+                                     "truth": None, "estimate": None, "metrics": None}
             print(f"  flew {c:<24} failed: {e}", file=sys.stderr)
             continue
         _, _, _, sat = _internals(log)
@@ -177,6 +177,7 @@ def run_compare(scenario: str, mode: str | None, duration: float | None, seed: i
             "completed": r.completed, "reason": r.extra.get("reason", ""), "log": log,
             "max_position_error_m": r.extra.get("max_position_error_m"),
             "metrics": r.metrics, "steady": r.steady, "truth": _truth_of(r, log),
+            "estimate": r.estimate if isinstance(getattr(r, "estimate", None), dict) else r.metrics,
             "tuning": "as printed" if printed else "tuned",
             "settling_time_s": det["settling_time_s"], "effort": det["effort"],
             "total_variation": det["total_variation"], "pct_saturated": float(100 * sat.mean()) if sat.size else None,
@@ -257,7 +258,7 @@ def rows_json(results: list[dict]) -> list[dict]:
             rows.append({"controller": ctrl, "variant": variant, "tuning": r["tuning"], "mode": res["mode"],
                          "completed": r["completed"],
                          "truth": r["truth"] and {a: {k: r["truth"][a][k] for k in keep} for a in AXES},
-                         "estimate": r["metrics"] and {a: {k: r["metrics"][a][k] for k in keep} for a in AXES}})
+                         "estimate": r["estimate"] and {a: {k: r["estimate"][a][k] for k in keep} for a in AXES}})
     return rows
 
 
