@@ -156,7 +156,7 @@ class FlightController:
         nav.alt_acceptance, nav.rtl_return_alt = p["NAV_MC_ALT_RAD"], p["RTL_RETURN_ALT"]
         low = p["MPC_THR_MIN"] + p["LNDMC_LOW_T_THR"] * max(p["MPC_THR_HOVER"] - p["MPC_THR_MIN"], 0.0)
         self._ld.configure(p["LNDMC_TRIG_TIME"], p["LNDMC_Z_VEL_MAX"], p["LNDMC_XY_VEL_MAX"], low)
-        self._alloc.airmode = int(p["MC_AIRMODE"]) if "MC_AIRMODE" in p else 0
+        self._alloc.airmode = int(p["MC_AIRMODE"])
 
     # ------------------------------------------------------------------ inputs
     def handle_command(self, command: int, params: Sequence[float], t: float) -> CommandResult:

@@ -194,6 +194,19 @@ def sc_battery(remaining):
     return run
 
 
+def sc_airmode(ov):
+    """Armed on the pad, actuator setpoints at 5 % thrust with a full roll demand: allocation saturates low."""
+    h = _harness(ov, armed=True)
+    rows = []
+    for k in range(20):
+        t = (k + 1) * DT
+        h.fc.on_actuator_setpoint(t, (1.0, 0.0, 0.0, 0.05))
+        h.fc.handle_command(176, (1, MainMode.OFFBOARD, 0, 0, 0, 0, 0), t) if k == 0 else None
+        h.fc.update(t, DT, h.body.estimate())
+        rows.append(list(h.fc.motor_cmd))
+    return rows
+
+
 # (parameter, changed value, scenario, context overrides applied to both runs)
 CASES = [
     ("COM_OF_LOSS_T", 0.4, sc_offboard_loss, {}),
@@ -254,6 +267,7 @@ CASES = [
     ("IMU_DGYRO_CUTOFF", 0.0, sc_fly, {}),
     ("IMU_GYRO_CUTOFF", 0.0, sc_fly, {}),
     ("MC_YAW_TQ_CUTOFF", 0.0, sc_fly, {}),
+    ("MC_AIRMODE", 1, sc_airmode, {}),
     ("LNDMC_TRIG_TIME", 3.0, sc_ground, {}),
     ("LNDMC_Z_VEL_MAX", 0.1, sc_ground, {}),
     ("LNDMC_XY_VEL_MAX", 0.2, sc_ground, {}),
