@@ -82,7 +82,7 @@ class HGDONNAFSMC(CascadeController):
     ``gains.k1_xy`` (when set) replaces k1 on the horizontal axes only: those are realised through
     the attitude loop (eqs. 50–51), whose bandwidth the torque limit bounds (v2 ≲ √(2·τmax/J/|e|));
     with k1 = 250 there (k1/m0 = 125 1/s) the cascade limit-cycles at the tilt limit on eq. 1's
-    plant (measured, harness/inprocess.py). The vertical axis keeps k1 (thrust acts directly, eq. 49).
+    plant (measured in process, harness.engine). The vertical axis keeps k1 (thrust acts directly, eq. 49).
     Eq. 32's unmeasured ω̈ is replaced by the desired acceleration (DESIGN §6). The adaptive law
     (eq. 35) is discretised exactly for its linear part: β̂⁺ = e^(−μh) β̂ + (1 − e^(−μh))/μ · g‖s‖²‖χ‖².
     Ablation switches (gains keys, bound once in the constructor): ``use_nn``, ``use_hgdo``,
