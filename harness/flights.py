@@ -3,7 +3,8 @@
 ``fly_truth`` flies ``harness.engine.fly_in_process`` and returns a plain dict (JSON-able):
 ``truth`` and ``estimate`` per axis (x, y, z [m] ENU; roll, pitch, yaw [rad]) with
 ``{"rmse", "mae", "max", "mean"}`` over the metrics phase (the spiral on missions, else the run),
-``rmse_3d`` (truth, [m]), ``effort`` (mean ‖τ/τ_max‖² over the metrics phase, actuator mode),
+``rmse_3d`` (truth, [m]), ``effort`` (mean ‖τ/τ_max‖² in actuator mode; mean (Δθ/0.03 rad)² of the
+attitude setpoint's step-to-step rotation in attitude mode; over the metrics phase),
 ``completed``, ``crashed``, ``reason``. Truth is the SITL's true state (shared contract); when the
 engine's result carries ``truth`` (branch h/truthmetrics) it is used as is, otherwise it is taken
 here from the in-process SITL at each state message the companion answered (same definition:
@@ -83,12 +84,25 @@ def _metric_samples(r) -> list:
     return sp if sp else list(r.samples)
 
 
+ATT_STEP_REF_RAD = 0.03    # [rad] attitude-setpoint change per step that costs as much as a full torque
+
+
 def _effort(r, sc, mode: str) -> float:
+    """Effort / chattering over the metrics phase, the same weight for every controller.
+
+    Actuator mode: mean ‖τ/τ_max‖². Attitude mode: mean (Δθ/0.03 rad)², Δθ the rotation between
+    consecutive attitude setpoints (the FC sees a chattering setpoint as a demand it cannot follow).
+    """
+    smp = _metric_samples(r)
     if mode != "actuator":
-        return 0.0
+        q = np.array([s.command.q_d for s in smp], float)
+        if len(q) < 2:
+            return 0.0
+        dot = np.clip(np.abs(np.sum(q[1:] * q[:-1], axis=1)), 0.0, 1.0)
+        return float(np.mean((2.0 * np.arccos(dot) / ATT_STEP_REF_RAD) ** 2))
     from companion.control_loop import command_vector
     tq = np.asarray(sc.vehicle.limits.torque_max, float)
-    u = np.array([command_vector(s.command)[1:4] for s in _metric_samples(r)])
+    u = np.array([command_vector(s.command)[1:4] for s in smp])
     return float(np.mean(np.sum((u / tq) ** 2, axis=1))) if u.size else 0.0
 
 

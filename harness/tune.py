@@ -13,7 +13,8 @@ Procedure (per controller and scenario, identical for all):
     loops over an in-memory MAVLink link), plant seed = the scenario's run.seed;
   * cost of a gain set = mean over both modes (actuator, attitude) of
         3-D position RMSE of the *true* state over the metrics phase (spiral) [m], capped at 5
-      + 0.02 · mean ‖τ/τ_max‖² over that phase (effort / chattering penalty; 0 in attitude mode)
+      + 0.02 · mean ‖τ/τ_max‖² over that phase (actuator mode), or 0.02 · mean (Δθ/0.03 rad)² of the
+        attitude setpoint's step-to-step rotation (attitude mode): the effort / chattering penalty
       + 2 if the flight did not complete (sequence unfinished or error > the flight's limit)
       + 15 if the flight raised (numerical break-down, landing never finished).
 ``python -m harness.tune --scenario S [--budget N] [--seed S] [--jobs J] [--duration T]`` writes
@@ -207,7 +208,8 @@ def main(argv=None) -> int:
               "  in-process engine harness.engine.fly_in_process"
               + (f", spiral shortened to {a.duration:g} s" if a.duration else "") + ")",
               "cost: mean over modes of 3-D RMSE of the TRUE position over the metrics phase [m] (cap 5)",
-              "  + 0.02·mean‖τ/τmax‖² (actuator) + 2 (not completed) + 15 (flight raised)",
+              "  + 0.02·mean‖τ/τmax‖² (actuator) or 0.02·mean(Δθ/0.03 rad)² of the attitude setpoint (attitude)",
+              "  + 2 (not completed) + 15 (flight raised)",
               f"start: {'paper_as_printed.toml' if a.scenario.startswith('paper') else 'harness/tune.py START'}; "
               f"plant seed: the scenario's run.seed; search seed {a.seed}; wall time {time.time() - t0:.0f} s"]
     write_gains(out, results, header, a.scenario)

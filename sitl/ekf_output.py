@@ -34,9 +34,8 @@ import math
 
 import numpy as np
 
-from sitl.fc.attitude_control import qmul
-
-__all__ = ["EKF2_PREDICT_S", "AxisKalman", "TiltAxisKalman", "gnss_observation_std"]
+__all__ = ["EKF2_PREDICT_S", "AxisKalman", "OutputPredictor", "gnss_observation_std", "is_due",
+           "rotate_frd_to_ned", "tilt_quaternion"]
 
 EKF2_PREDICT_S = 0.01   # s, EKF2_PREDICT_US default 10000 (ekf2/module.yaml): the period EKF2_GYR_NOISE applies to
 

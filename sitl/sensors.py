@@ -15,13 +15,13 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from sitl.fc.attitude_control import qmul
 from sitl.ekf_output import (
     EKF2_PREDICT_S,
     AxisKalman,
     OutputPredictor,
     gnss_observation_std,
     is_due,
-    qmul,
     rotate_frd_to_ned,
     tilt_quaternion,
 )

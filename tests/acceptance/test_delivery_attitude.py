@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from tests.acceptance.delivery_checks import *
+from tests.acceptance.delivery_checks import *  # noqa: F403  (the shared checks run as this module's tests)
 
 pytestmark = pytest.mark.integration
 
