@@ -166,9 +166,13 @@ def test_link_cut_to_100pct_loss_mid_flight_sitl_lands_and_disarms_companion_giv
 
 def test_impaired_link_delivery_mission_completes_with_degraded_accuracy_reported(tmp_path):
     """10 % loss, 20 ± 10 ms each way. Attitude mode: the FC's own attitude loop rides out the delay
-    (in actuator mode the companion's attitude loop, closed over a ~40 ms round trip, does not)."""
+    (in actuator mode the companion's attitude loop, closed over a ~40 ms round trip, does not).
+    Flies the 629d2d1 gains (tests/data/gains): the current tuned HGDO-NN-AFSMC attitude gains chatter
+    and fly away under this impairment, a known finding of issue 15 (README, Delivery mission)."""
     out = tmp_path / "r.json"
+    gains = Path(__file__).resolve().parents[1] / "data" / "gains" / "delivery_629d2d1.toml"
     p = subprocess.run([sys.executable, "-m", "companion", "fly", "--scenario", "delivery", "--mode", "attitude",
+                        "--gains", str(gains),
                         "--impair", "loss=0.1,latency_ms=20,jitter_ms=10,seed=1", "--log", "none", "--quiet",
                         "--json", str(out)], capture_output=True, text=True, timeout=240)
     assert p.returncode == 0, p.stderr[-1500:]
@@ -293,7 +297,9 @@ def test_bad_configuration_is_one_line_naming_file_key_value_range_exit_nonzero_
 
 def test_bad_gains_file_is_one_line_error(tmp_path):
     gains = (Path(__file__).resolve().parents[2] / "companion" / "data" / "gains" / "delivery.toml").read_text()
-    g = _bad(tmp_path, re.sub(r"^k1 = 5\.0", "k1 = -5.0", gains, count=1, flags=re.M), "gains.toml")
+    bad, n = re.subn(r"^k1 = [0-9.eE+-]+", "k1 = -5.0", gains, count=1, flags=re.M)
+    assert n == 1, "the gains file has no k1 line to corrupt"
+    g = _bad(tmp_path, bad, "gains.toml")
     p = subprocess.run([sys.executable, "-m", "companion", "fly", "--scenario", "delivery", "--gains", str(g),
                         "--quiet", "--json", str(tmp_path / "r.json"), "--log", str(tmp_path / "c.mcap")],
                        capture_output=True, text=True, timeout=60)

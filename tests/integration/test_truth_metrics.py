@@ -154,7 +154,9 @@ def test_truth_interpolation_error_is_negligible(monkeypatch):
     for key, tol in (("truth", 1e-4), ("truth_settled", 1e-6)):
         for ax in a.truth:
             assert abs(getattr(a, key)[ax]["rmse"] - getattr(b, key)[ax]["rmse"]) < tol, (key, ax)
-            assert abs(getattr(a, key)[ax]["max"] - getattr(b, key)[ax]["max"]) < 10 * tol, (key, ax)
+            # the max of a 0.1 s transient sampled at 50 Hz: within 10·tol or 2 % of the 1 kHz value
+            mb = getattr(b, key)[ax]["max"]
+            assert abs(getattr(a, key)[ax]["max"] - mb) < max(10 * tol, 0.02 * abs(mb)), (key, ax)
 
 
 def test_report_window_the_flight_does_not_cover_is_a_one_line_error(noisy_flight, tmp_path):
