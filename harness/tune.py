@@ -21,8 +21,13 @@ Procedure (per controller and scenario, identical for all):
       + 15 if the flight raised (numerical break-down, landing never finished).
     The degraded flight is what makes gains that only fly on a perfect link (high-gain
     observers differentiating a delayed, chattering loop) lose; every controller flies it alike.
-``python -m harness.tune --scenario S [--budget N] [--seed S] [--jobs J] [--duration T]`` writes
-``companion/data/gains/<S>.toml`` with a header giving command, seed, budget, duration and cost.
+  * ``--draws N`` adds N actuator-mode flights on plant draws of the campaign's distribution
+    (``harness.sweep.draw``: ±20 % mass, inertia, k, b, drag; disturbance phase; noise seed),
+    drawn from ``TUNE_DRAW_SEED``, not from any campaign's seed, so a campaign is never flown on the
+    plants its gains were tuned on. Actuator mode only: that is where the campaign's crashes are
+    (``harness.yaw_budget``); in attitude mode PX4's own rate loop flies the plant.
+``python -m harness.tune --scenario S [--budget N] [--seed S] [--jobs J] [--duration T] [--draws N]``
+writes ``companion/data/gains/<S>.toml`` with a header giving command, seed, budget, duration and cost.
 """
 
 from __future__ import annotations
@@ -41,13 +46,16 @@ from companion.control.registry import builtin_names, spec
 from harness.flights import fly_truth
 from harness.impaired import ROBUSTNESS_SPEC
 
-__all__ = ["CONDITIONS", "TUNED", "START", "AS_PRINTED", "start_point", "cost_of", "tune_controller", "write_gains", "main"]
+__all__ = ["CONDITIONS", "DRAW_MODE", "TUNE_DRAW_SEED", "TUNED", "START", "flights", "tuning_draws", "AS_PRINTED", "start_point", "cost_of", "tune_controller", "write_gains", "main"]
 
 AS_PRINTED = GAINS_DIR / "paper_as_printed.toml"     # the paper's printed gains (hand-written)
 
 # the flights one evaluation makes: label → (mode, link impairment spec or None)
 CONDITIONS = {"actuator": ("actuator", None), "attitude": ("attitude", None),
               "attitude-impaired": ("attitude", ROBUSTNESS_SPEC)}
+
+TUNE_DRAW_SEED = 1001    # --draws: harness.sweep.draw(TUNE_DRAW_SEED, i); campaigns use their own --seed (1)
+DRAW_MODE = "actuator"   # the mode a --draws flight flies (module doc)
 
 TUNED = {n: spec(n).tuned for n in builtin_names() if spec(n).tuned}   # the registry's tuned gains
 
@@ -89,33 +97,48 @@ def write_table(path: Path, name: str, g: dict) -> None:
     path.write_text(f"[{name}]\n" + "".join(f"{k} = {_fmt(v)}\n" for k, v in g.items()))
 
 
+def tuning_draws(n: int) -> list[dict]:
+    """The ``--draws`` plant draws (module doc): ``harness.sweep.draw(TUNE_DRAW_SEED, i)``, i < n."""
+    from harness.sweep import draw
+    return [draw(TUNE_DRAW_SEED, i) for i in range(n)]
+
+
+def flights(scenario: str, modes=tuple(CONDITIONS), draws=(), seed=None) -> list[tuple]:
+    """The flights of one evaluation: (label, scenario, mode, plant seed, link impairment or None)."""
+    from harness.sweep import scenario_with
+    out = [(label, scenario, CONDITIONS[label][0], seed, CONDITIONS[label][1]) for label in modes]
+    out += [(f"draw{i}-{DRAW_MODE}", scenario_with(scenario, d), DRAW_MODE, d["noise_seed"], None)
+            for i, d in enumerate(draws)]
+    return out
+
+
 def cost_of(scenario: str, name: str, gains_dict: dict, modes=tuple(CONDITIONS), seed=None,
-            duration: float | None = None) -> dict:
-    """Cost (module doc) of one gain set over the ``CONDITIONS`` labelled ``modes``; returns
-    {"cost", "modes": {label: flight record}}."""
+            duration: float | None = None, draws=()) -> dict:
+    """Cost (module doc) of one gain set over the ``CONDITIONS`` labelled ``modes`` and the plant
+    ``draws``; returns {"cost", "modes": {label: flight record}}."""
     import os
     import tempfile
     fam = spec(name).family
     spec(name).gains_class(**gains_dict)         # a gain set outside its declared ranges fails here, loudly
     out: dict = {"modes": {}}
     total = 0.0
+    plan = flights(scenario, modes, draws, seed)
     with tempfile.TemporaryDirectory(prefix="tune-") as d:
         path = Path(d) / "gains.toml"
         write_table(path, fam, gains_dict)
-        for label in modes:
-            mode, impair = CONDITIONS[label]
-            r = fly_truth(scenario, name, mode, seed=seed, duration=duration, gains=str(path), impair=impair)
+        for label, sc, mode, s, impair in plan:
+            r = fly_truth(sc, name, mode, seed=s, duration=duration, gains=str(path), impair=impair)
             c = 15.0 if r["crashed"] else r["rmse_3d"] + 0.02 * r["effort"] + (0.0 if r["completed"] else 2.0)
             out["modes"][label] = {"rmse": r["rmse_3d"], "effort": r["effort"], "completed": r["completed"],
                                   "cost": c, **({"crashed": r["reason"]} if r["crashed"] else {})}
             total += c
-    out["cost"] = total / len(modes)
+    out["cost"] = total / len(plan)
     out["pid"] = os.getpid()
     return out
 
 
 def tune_controller(scenario: str, name: str, budget: int, seed: int, log=print,
-                    duration: float | None = None) -> tuple[dict, dict]:
+                    duration: float | None = None, draws=()) -> tuple[dict, dict]:
     """Seeded coordinate search (module doc); returns (best gains dict, best cost record)."""
     rng = np.random.default_rng(np.random.SeedSequence(seed).spawn(3)[list(TUNED).index(name)])
     keys = TUNED[name]
@@ -125,7 +148,7 @@ def tune_controller(scenario: str, name: str, budget: int, seed: int, log=print,
     def evaluate(g):
         key = tuple(round(g[k], 12) for k in keys)
         if key not in cache:
-            cache[key] = cost_of(scenario, name, g, duration=duration)
+            cache[key] = cost_of(scenario, name, g, duration=duration, draws=draws)
         return cache[key]
 
     best = evaluate(x)
@@ -177,10 +200,10 @@ def write_gains(path: Path, results: dict, header: list[str], scenario: str = "d
 
 
 def _job(args):
-    scenario, name, budget, seed, duration = args
+    scenario, name, budget, seed, duration, n_draws = args
     t0 = time.time()
     g, rec = tune_controller(scenario, name, budget, seed, log=lambda s: print(s, flush=True),
-                             duration=duration)
+                             duration=duration, draws=tuning_draws(n_draws))
     return name, g, rec, time.time() - t0
 
 
@@ -192,6 +215,8 @@ def main(argv=None) -> int:
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--controllers", default="hgdo-nn-afsmc,rfbl,nftsmc")
     ap.add_argument("--duration", type=float, default=None, help="spiral length override for the search [s]")
+    ap.add_argument("--draws", type=int, default=0,
+                    help=f"also fly N {DRAW_MODE}-mode flights on spread plant draws (seed {TUNE_DRAW_SEED})")
     ap.add_argument("--out", default=None)
     a = ap.parse_args(argv)
     names = a.controllers.split(",")
@@ -199,7 +224,10 @@ def main(argv=None) -> int:
     if bad:
         print(f"harness.tune: unknown controller {bad[0]!r}; valid: {', '.join(TUNED)}", file=sys.stderr)
         return 2
-    jobs = [(a.scenario, n, a.budget, a.seed, a.duration) for n in names]
+    if a.draws < 0:
+        print("harness.tune: --draws must be >= 0", file=sys.stderr)
+        return 2
+    jobs = [(a.scenario, n, a.budget, a.seed, a.duration, a.draws) for n in names]
     results = {}
     t0 = time.time()
     with ProcessPoolExecutor(max_workers=a.jobs) as ex:
@@ -208,12 +236,14 @@ def main(argv=None) -> int:
             print(f"[{name}] done in {dt:.0f} s: cost {rec['cost']:.4f}", flush=True)
     results = {n: results[n] for n in names}
     out = Path(a.out) if a.out else GAINS_DIR / f"{a.scenario}.toml"
-    dur = "" if a.duration is None else f" --duration {a.duration:g}"
+    dur = ("" if a.duration is None else f" --duration {a.duration:g}") + (f" --draws {a.draws}" if a.draws else "")
     header = [f"Gains for the {a.scenario} scenario, generated — do not hand-edit; regenerate with:",
               f"  nice -n 10 python -m harness.tune --scenario {a.scenario} --budget {a.budget} --seed {a.seed}{dur}",
               "procedure: harness/tune.py (seeded coordinate search over log-gains from fixed start values,",
               f"  {a.budget} evaluations per controller, each = flights in actuator mode, attitude mode and attitude",
               f"  mode over a degraded link ({ROBUSTNESS_SPEC}, sim time, harness.impaired),",
+              *([f"  and {DRAW_MODE} mode on {a.draws} spread plant draws (harness.sweep.draw, seed {TUNE_DRAW_SEED}),"]
+                if a.draws else []),
               "  in-process engine harness.engine.fly_in_process"
               + (f", spiral shortened to {a.duration:g} s" if a.duration else "") + ")",
               "cost: mean over those flights of 3-D RMSE of the TRUE position over the metrics phase [m] (cap 5)",
