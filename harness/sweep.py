@@ -238,8 +238,11 @@ def main(argv: list[str] | None = None) -> int:
     for c, v in pair.items():
         print(f"hgdo-nn-afsmc vs {c:<12} improvement {fmt_ci(v['improvement_pct'], unit=' %')} "
               f"(median, bootstrap 95 % CI, {v['improvement_pct']['n']} paired draws)")
+    from harness.yaw_budget import format_table, load_table
+    yaw = load_table(runs, a.scenario, a.around)
+    print("\n".join(format_table(yaw)) + "   (harness.yaw_budget: post-release yaw load)")
     if a.json_path:
-        out = {"runs": runs, "summary": summary, "paired": pair, "metrics_source": "truth",
+        out = {"runs": runs, "summary": summary, "paired": pair, "metrics_source": "truth", "yaw_load": yaw,
                "scenario": a.scenario, "mode": a.mode, "seed": a.seed, "n_draws": a.runs, "duration": a.duration,
                "timing": {"engine": a.engine, "wall_s": wall, "flights": flown,
                           "flights_per_s": flown / max(wall, 1e-9), "from_checkpoint": len(specs) - flown}}

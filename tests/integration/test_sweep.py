@@ -35,4 +35,5 @@ def test_sweep_local_and_ray_give_identical_runs(tmp_path):
         s = local["summary"][c]
         assert s["runs"] == 20 and s["crashed"] == 0 and s["fly_away"] == 0
         assert s["spiral_rmse_m"]["worst"] < 0.5
-    assert "median" in text and local["timing"]["engine"] == "local" and ray["timing"]["engine"] == "ray"
+        assert sum(m for _, m in local["yaw_load"][c]) == 20 and sum(n for n, _ in local["yaw_load"][c]) == 0
+    assert "median" in text and "post-release yaw load" in text and local["timing"]["engine"] == "local" and ray["timing"]["engine"] == "ray"
