@@ -23,6 +23,8 @@ import sys
 import tempfile
 import time
 
+from mavlink_defs.timebase import US_PER_MS, US_PER_S
+
 __all__ = ["main", "link_floor_us", "lockstep_rtf", "inprocess_rtf", "rtf_entry", "step_benchmarks"]
 
 _ECHO = r"""
@@ -60,7 +62,7 @@ def link_floor_us(n: int = 3000) -> float:
             parser.parse_buffer(bytearray(data))
             out.append(time.perf_counter() - t0)
         s.sendto(b"quit", ("127.0.0.1", port))
-        return statistics.median(out[100:]) * 1e6
+        return statistics.median(out[100:]) * US_PER_S
     finally:
         echo.wait(timeout=5)
 
@@ -120,7 +122,7 @@ def rtf_entry(scenario: str, mode: str, record: bool, compiled: bool, r: dict) -
     fly_sim = r.get("fly_sim_s") or r["sim_s"]
     return {"scenario": scenario, "mode": mode, "rate_hz": 500.0 if mode == "actuator" else 100.0,
             "record": record, "compiled": compiled, "rtf": fly_sim / fly_wall, "sim_s": fly_sim, "wall_s": fly_wall,
-            "step_wall_us": fly_wall / max(1, r["steps"]) * 1e6}
+            "step_wall_us": fly_wall / max(1, r["steps"]) * US_PER_S}
 
 
 def inprocess_rtf(scenario: str, mode: str, duration: float, compiled: bool = True) -> list[dict]:
@@ -212,8 +214,8 @@ def _report_steps(steps: dict, res: dict) -> None:
         res["controller_step_us"][name] = {
             "median": c["median_us"], "p99": c["p99_us"], "kernel": c["kernel_us"], "first_step_s": c["first_step_s"],
             "interpreted_median": i["median_us"], "interpreted_kernel": i["kernel_us"], "paper_ms": pm,
-            "paper_over_ours": pm * 1e3 / c["median_us"] if pm is not None else None}
-        vs = f"paper {pm:.2f} ms ({pm * 1e3 / c['median_us']:.0f}x faster)" if pm is not None else "paper —"
+            "paper_over_ours": pm * US_PER_MS / c["median_us"] if pm is not None else None}
+        vs = f"paper {pm:.2f} ms ({pm * US_PER_MS / c['median_us']:.0f}x faster)" if pm is not None else "paper —"
         print(f"  {name:<24} median {c['median_us']:6.1f} us (kernels {c['kernel_us']:5.2f})  p99 {c['p99_us']:6.1f} us"
               f"  interpreted {i['median_us']:6.1f} us   {vs}")
     pc, pi = comp["plant"]["delivery"], interp["plant"]["delivery"]

@@ -26,6 +26,7 @@ from companion.trajectories.spiral import Spiral
 from companion.types import State
 from mavlink_defs import jit
 from mavlink_defs.frames import quat_from_euler
+from mavlink_defs.timebase import US_PER_MS, US_PER_S
 from mavlink_defs.vehicle import load_vehicle
 
 __all__ = ["main", "time_controller", "time_kernels", "paper_ms", "PAPER_TABLE4_MS"]
@@ -81,7 +82,7 @@ def time_kernels(name: str, mode: str, n: int = 3000, vehicle: str = "paper", ga
         ctrl.reset(states[0][1])
         for t, s, r in states:
             ctrl.step(t, s, r)
-    return {k: v * 1e6 for k, v in jit.replay_kernel_calls(run, mods, time.perf_counter, n).items()}
+    return {k: v * US_PER_S for k, v in jit.replay_kernel_calls(run, mods, time.perf_counter, n).items()}
 
 
 def measure(n: int, controllers: tuple[str, ...] | None = None, modes=("actuator", "attitude")) -> dict:
@@ -92,7 +93,7 @@ def measure(n: int, controllers: tuple[str, ...] | None = None, modes=("actuator
             med, p99, first = time_controller(name, mode, n)
             k = time_kernels(name, mode, n)
             res["controllers"].setdefault(name, {})[mode] = {
-                "median_us": med * 1e6, "p99_us": p99 * 1e6, "first_step_s": first, "kernel_us": k["total"],
+                "median_us": med * US_PER_S, "p99_us": p99 * US_PER_S, "first_step_s": first, "kernel_us": k["total"],
                 "kernels_us": k, "paper_ms": paper_ms(name)}
     res["compile_stats"] = jit.compile_stats()
     return res
@@ -111,7 +112,7 @@ def main(argv=None) -> int:
     for name, by_mode in res["controllers"].items():
         for mode, r in by_mode.items():
             pm = r["paper_ms"]
-            ratio = f"{pm * 1e3 / r['median_us']:9.0f}×" if pm is not None else f"{'—':>10}"
+            ratio = f"{pm * US_PER_MS / r['median_us']:9.0f}×" if pm is not None else f"{'—':>10}"
             pms = f"{pm:9.2f}" if pm is not None else f"{'—':>9}"
             print(f"{name:<24} {mode:<9} {r['median_us']:10.1f} {r['p99_us']:8.1f} {r['kernel_us']:10.2f} "
                   f"{r['first_step_s']:8.3f} {pms} {ratio}")

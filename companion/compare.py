@@ -30,6 +30,7 @@ from companion.metrics import PAPER_TABLE3_PRINTED
 from companion.progress import Progress
 from mavlink_defs import cliargs
 from mavlink_defs.recording import topic_names
+from mavlink_defs.timebase import s_from_ns, s_from_us
 
 __all__ = ["main", "CONTROLLERS", "EPS_SWEEP", "PAPER_TABLE3_PRINTED"]
 
@@ -54,7 +55,7 @@ def _internals(log):
     from mavlink_defs.recording.reader import iter_json
     t, d1, d2, sat = [], [], [], []
     for t_ns, _, d in iter_json(log, topic_names.COMPANION_INTERNALS):
-        t.append(t_ns * 1e-9)
+        t.append(s_from_ns(t_ns))
         d1.append(d.get("d_hat1", [0, 0, 0]))
         d2.append(d.get("d_hat2", [0, 0, 0]))
         ur, us = np.asarray(d.get("u_raw", [0] * 4)), np.asarray(d.get("u_sat", [0] * 4))
@@ -72,7 +73,7 @@ def _truth(log):
     J = np.asarray(veh.get("inertia", [1, 1, 1]), float) * float(sitl.get("uncertainty", {}).get("inertia", 1.0))
     t, d1, d2 = [], [], []
     for t_ns, _, d in iter_json(log, topic_names.SITL_TRUTH):
-        t.append(t_ns * 1e-9)
+        t.append(s_from_ns(t_ns))
         d1.append(enu_from_ned(d["force_dist_ned"]) / float(d["mass"]))
         d2.append(flu_from_frd(d["torque_dist_frd"]) / J)
     return np.array(t), np.array(d1), np.array(d2)
@@ -87,7 +88,7 @@ def truth_axes_from_log(log, r) -> dict:
     from mavlink_defs.recording.reader import iter_json
     tt, pt, qt = [], [], []
     for t_ns, _, d in iter_json(log, topic_names.SITL_TRUTH):
-        tt.append(t_ns * 1e-9)
+        tt.append(s_from_ns(t_ns))
         pt.append(enu_from_ned(d["p_ned"]))
         qt.append(q_enu_flu_from_ned_frd(d["q"]))
     smp = [s for s in r.samples if s.phase == "spiral"] or list(r.samples)
@@ -326,9 +327,9 @@ def _figures(res: dict, out: Path, opts) -> list[str]:
         fig, axs = plt.subplots(3, 1, figsize=(10, 7), sharex=True)
         r0 = S["hgdo-nn-afsmc"]
         for i in range(3):
-            axs[i].plot(r0["t_us"] * 1e-6, r0[ref][:, i], "k--", lw=1, label="reference")
+            axs[i].plot(s_from_us(r0["t_us"]), r0[ref][:, i], "k--", lw=1, label="reference")
             for c in main3:
-                axs[i].plot(S[c]["t_us"] * 1e-6, S[c][key][:, i], lw=1, label=c)
+                axs[i].plot(s_from_us(S[c]["t_us"]), S[c][key][:, i], lw=1, label=c)
             axs[i].set_ylabel(plots.AXIS_LABELS[off + i])
         axs[0].legend(fontsize=8)
         axs[-1].set_xlabel(plots.TIME_LABEL)

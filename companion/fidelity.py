@@ -29,6 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from companion.errors import CompanionError
+from mavlink_defs.timebase import s_from_ns
 
 __all__ = ["REFERENCE", "compare", "main", "side_metrics"]
 
@@ -105,7 +106,7 @@ def _sitl_side(scenario: str, seed: int | None, work: Path) -> dict:
         sitl.stop()
     tt, qq = [], []
     for t_ns, _, d in iter_json(probe_log, topic_names.SITL_TRUTH):
-        tt.append(t_ns * 1e-9 - res["t_off"])
+        tt.append(s_from_ns(t_ns) - res["t_off"])
         qq.append(euler_from_quat(d["q"]))        # NED/FRD, as the probe
     probe = attach_truth(res["probe"], np.array(tt), np.array(qq))
     return {"spiral": spiral_from_recording(log, truth_log), "probe": probe, "events": res["events"],

@@ -21,6 +21,7 @@ import numpy as np
 from companion.errors import CompanionError
 from mavlink_defs.frames import enu_from_ned, euler_from_quat, q_enu_flu_from_ned_frd
 from mavlink_defs.recording import topic_names
+from mavlink_defs.timebase import ns_from_s, s_from_ns
 
 __all__ = [
     "attach_truth",
@@ -58,7 +59,7 @@ def truth_from_sitl_recording(path: str | Path) -> tuple[np.ndarray, np.ndarray,
     from mavlink_defs.recording.reader import iter_json
     t, p, e = [], [], []
     for t_ns, _, d in iter_json(path, topic_names.SITL_TRUTH):
-        t.append(t_ns * 1e-9)
+        t.append(s_from_ns(t_ns))
         p.append(enu_from_ned(d["p_ned"]))
         e.append(euler_from_quat(q_enu_flu_from_ned_frd(d["q"])))
     return np.array(t), np.array(p).reshape(-1, 3), np.array(e).reshape(-1, 3)
@@ -78,7 +79,7 @@ def _truth_from_hil(path: str | Path) -> tuple[np.ndarray, np.ndarray, np.ndarra
     rows = [(t_ns, d) for t_ns, _, d in iter_json(path, "/mavlink/sitl/HIL_STATE_QUATERNION")]
     if home is None or not rows:
         return np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3))
-    t = np.array([t_ns * 1e-9 for t_ns, _ in rows])
+    t = np.array([s_from_ns(t_ns) for t_ns, _ in rows])
     origin = (home["latitude"] * 1e-7, home["longitude"] * 1e-7, home["altitude"] * 1e-3)
     ned = ned_from_geodetic(np.array([r["lat"] * 1e-7 for _, r in rows]),
                             np.array([r["lon"] * 1e-7 for _, r in rows]),
@@ -101,7 +102,7 @@ def spiral_from_recording(path: str | Path, truth_path: str | Path | None = None
     if not rows:
         raise CompanionError(f"{path}: no spiral phase in /companion/sample (not a mission flight recording)")
     out = {k: np.array([d[k] for _, d in rows], dtype=float) for k in ("t", "p", "p_d", "euler", "euler_d")}
-    t_fc = np.array([t_ns * 1e-9 for t_ns, _ in rows])
+    t_fc = np.array([s_from_ns(t_ns) for t_ns, _ in rows])
     tp_path = truth_path or path
     tt, tp, te = (truth_from_sitl_recording(tp_path) if topic_names.SITL_TRUTH in topics(tp_path) else _truth_from_hil(path))
     out["p_true"] = _interp(t_fc, tt, tp)
@@ -132,7 +133,7 @@ def save_side(path: str | Path, side: dict) -> Path:
         for topic, keys in (("spiral", SPIRAL_KEYS), ("probe", PROBE_KEYS)):
             for r in _rows(side[topic], keys):
                 rec.json(f"/fidelity/{topic}", f"fidelity.{topic}", {"type": "object"}, r,
-                         round((r["t"] + 1000.0) * 1e9))     # +1000 s: log times stay positive
+                         ns_from_s(r["t"] + 1000.0))     # +1000 s: log times stay positive
     return path
 
 

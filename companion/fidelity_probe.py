@@ -23,6 +23,7 @@ from companion.link.client import MavlinkClient
 from mavlink_defs.frames import euler_from_quat, quat_from_euler
 from mavlink_defs.mav import mav
 from mavlink_defs.px4_modes import MainMode
+from mavlink_defs.timebase import US_PER_S, ms_from_us, s_from_us
 
 __all__ = ["PLAN", "ProbePlan", "fly_probe", "schedule"]
 
@@ -118,7 +119,7 @@ def _command(plan: ProbePlan, events: list[dict], hold: _Hold, tf: float, st: di
 
 def _setpoint(t_us: int, rpy: tuple, thrust: float, target) -> object:
     q = quat_from_euler(rpy)
-    return mav.MAVLink_set_attitude_target_message((t_us // 1000) & 0xFFFFFFFF, target[0], target[1],
+    return mav.MAVLink_set_attitude_target_message(ms_from_us(t_us) & 0xFFFFFFFF, target[0], target[1],
                                                    0b0000_0111, [float(x) for x in q], 0.0, 0.0, 0.0,
                                                    float(thrust))
 
@@ -142,7 +143,7 @@ class _Rows:
 
 def _state(m) -> dict:
     eul = euler_from_quat(m.q)
-    return {"t": m.time_usec * 1e-6, "p": (m.x, m.y, m.z), "v": (m.vx, m.vy, m.vz),
+    return {"t": s_from_us(m.time_usec), "p": (m.x, m.y, m.z), "v": (m.vx, m.vy, m.vz),
             "euler": [float(x) for x in eul]}
 
 
@@ -165,7 +166,7 @@ def fly_probe(client: MavlinkClient, plan: ProbePlan = PLAN, wall_timeout_s: flo
     streams it) uses the same clock. Raises CompanionError on refusal, silence or timeout.
     """
     client.wait_heartbeat(20.0)
-    client.command(mav.MAV_CMD_SET_MESSAGE_INTERVAL, mav.MAVLINK_MSG_ID_ODOMETRY, 1e6 / plan.rate_hz)
+    client.command(mav.MAV_CMD_SET_MESSAGE_INTERVAL, mav.MAVLINK_MSG_ID_ODOMETRY, US_PER_S / plan.rate_hz)
     events, rows, hs, hold = schedule(plan), _Rows(), {}, _Hold(plan)
     t_end = events[-1]["t1"] + plan.hold_s
     st: dict = {}

@@ -40,6 +40,7 @@ from mavlink_defs.mav import mav
 from mavlink_defs.proc import free_udp_port
 from mavlink_defs.recording.channels import TRUTH_SCHEMA, truth_record
 from mavlink_defs.scenario import Scenario, load_scenario
+from mavlink_defs.timebase import US_PER_S
 
 __all__ = ["FlightOptions", "FlightResult", "fly", "default_log_path"]
 
@@ -151,7 +152,7 @@ class _Links:
 
 def _request_streams(client: MavlinkClient, rate_hz: float) -> None:
     """ODOMETRY at the control rate; the streams the controller does not read, off."""
-    client.command_blocking(mav.MAV_CMD_SET_MESSAGE_INTERVAL, mav.MAVLINK_MSG_ID_ODOMETRY, 1e6 / rate_hz)
+    client.command_blocking(mav.MAV_CMD_SET_MESSAGE_INTERVAL, mav.MAVLINK_MSG_ID_ODOMETRY, US_PER_S / rate_hz)
     for mid in QUIET_STREAMS:   # high-rate streams the controller does not read (ODOMETRY has it all)
         client.command_blocking(mav.MAV_CMD_SET_MESSAGE_INTERVAL, mid, -1)
 

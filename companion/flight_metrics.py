@@ -33,6 +33,7 @@ from companion.metrics import (
     tracking_errors,
 )
 from companion.truth import TruthNotCovered, TruthSeries
+from mavlink_defs.timebase import us_from_s
 
 __all__ = [
     "CONTRACT_KEYS",
@@ -93,7 +94,7 @@ def series_from_samples(samples: list, mode: str) -> StepSeries:
         return np.array([f(s) for s in samples], dtype=float).reshape(-1, width)
     return StepSeries(
         t=np.array([s.t for s in samples], dtype=float),
-        t_us=np.array([round(s.state.t * 1e6) for s in samples], dtype=np.int64),
+        t_us=np.array([us_from_s(s.state.t) for s in samples], dtype=np.int64),
         phase=np.array([s.phase for s in samples]),
         p_d=arr(lambda s: s.ref.p, 3), p_est=arr(lambda s: s.state.p, 3), euler_est=arr(lambda s: s.state.euler, 3),
         euler_cmd=arr(lambda s: tracked_attitude(mode, s.command, s.internals), 3),

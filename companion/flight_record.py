@@ -25,6 +25,7 @@ from companion.errors import CompanionError
 from mavlink_defs.recording.channels import EVENT_SCHEMA, INTERNALS_SCHEMA, SAMPLE_SCHEMA, internals_record
 from mavlink_defs.recording.foxglove import POSE_IN_FRAME_NAME, pose_in_frame_record, pose_in_frame_schema
 from mavlink_defs.scenario import Scenario
+from mavlink_defs.timebase import s_from_ns
 from mavlink_defs.recording import topic_names
 
 __all__ = ["check_output_path", "FlightRecording", "flight_metadata", "finish_log", "EVENT_SCHEMA",
@@ -136,7 +137,7 @@ class FlightRecording:
             except Exception:   # noqa: BLE001 - the disk is full: finishing fails too, the file is closed
                 pass
         why = "disk full" if e.errno in (errno.ENOSPC, errno.EFBIG, errno.EDQUOT) else (e.strerror or str(e))
-        self.error = f"recording stopped at t = {self.t_ns / 1e9:.2f} s: {why}; {self.path} holds the flight up to then"
+        self.error = f"recording stopped at t = {s_from_ns(self.t_ns):.2f} s: {why}; {self.path} holds the flight up to then"
         self.error += _finish_cut(self.path)
 
     def tap(self, direction: str, data: bytes) -> None:

@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from companion.errors import CompanionError
+from mavlink_defs.timebase import US_PER_S
 
 __all__ = ["FlightResult", "read_truth_for", "build_result", "MAX_TRACKING_ERROR_M"]
 
@@ -73,7 +74,7 @@ def build_result(names: tuple[str, str, str], run, steps, truth, window_s, extra
     if not len(steps):
         raise CompanionError("the flight ended before any controller step")
     from companion.flight_metrics import summarize
-    st = steps.step_times() * 1e6
+    st = steps.step_times() * US_PER_S
     n_steps = len(steps)
     sm = summarize(steps.series(release=True), truth[0], window_s, truth[1])   # the log is not needed after
     extra = sm.extra

@@ -31,6 +31,7 @@ from companion.link.encode import neutral_setpoint
 from companion.link.gripper import PayloadRelease
 from mavlink_defs.mav import mav
 from mavlink_defs.px4_modes import AutoSubMode, MainMode, mode_name, modes_from_custom
+from mavlink_defs.timebase import NS_PER_US, US_PER_S
 
 __all__ = ["FlightRun", "STATE_TIMEOUT_S", "LOCKSTEP_STATE_TIMEOUT_S", "MAX_STATE_JUMP_US"]
 
@@ -38,7 +39,7 @@ STATE_TIMEOUT_S = 0.5            # wall s without a state before the flight is s
 LOCKSTEP_STATE_TIMEOUT_S = 1.0   # the same in lockstep: the SITL's lockstep timeout (sitl --lockstep-timeout)
 STARVED_MAX_S = 5.0              # wall s: the most a starved (runnable) SITL may stay silent
 FIRST_STATE_TIMEOUT_S = 10.0     # wall s from the stream request to the first state
-MAX_STATE_JUMP_US = 1_000_000    # µs: a state this far ahead of the last one is not believed
+MAX_STATE_JUMP_US = US_PER_S     # 1 s in µs: a state this far ahead of the last one is not believed
 WATCH_S = 0.1                    # wall s: the longest the loop blocks between watchdog checks
 
 
@@ -129,7 +130,7 @@ class FlightRun:
                              else neutral_setpoint(self.loop.mode, self.loop.limits, t_us))
             return False
         self.last_state_us = t_us
-        self.rec.t_ns = t_us * 1000
+        self.rec.t_ns = t_us * NS_PER_US
         state = self.loop.state(m, self.client.landed_state)
         self.t_fc = state.t
         return self._state(state, t_us)

@@ -34,6 +34,7 @@ import numpy as np
 from mavlink_defs.frames import enu_from_ned, euler_from_quat, flu_from_frd, q_enu_flu_from_ned_frd
 from mavlink_defs.recording.live import SITL_TOPICS, LiveServer, RelayReceiver
 from mavlink_defs.recording import topic_names
+from mavlink_defs.timebase import sec_nsec_from_ns
 
 __all__ = ["FlightLive", "LAYOUT_PATH", "layout_json", "truth_view"]
 
@@ -119,7 +120,8 @@ class FlightLive:
     def _scene(self, t_ns: int):
         from foxglove import messages as m
 
-        ts = m.Timestamp(sec=t_ns // 1_000_000_000, nsec=t_ns % 1_000_000_000)
+        sec, nsec = sec_nsec_from_ns(t_ns)
+        ts = m.Timestamp(sec=sec, nsec=nsec)
         unit = m.Quaternion(x=0.0, y=0.0, z=0.0, w=1.0)
 
         def pose(x=0.0, y=0.0, z=0.0, yaw=0.0):

@@ -34,6 +34,7 @@ from mavlink_defs.frames import (
     quat_multiply,
 )
 from mavlink_defs.recording import topic_names
+from mavlink_defs.timebase import s_from_us, us_from_ns
 
 __all__ = ["TRUTH_TOPIC", "TruthSeries", "read_truth", "truth_from_records"]
 
@@ -71,10 +72,10 @@ class TruthSeries:
         """
         tq = np.asarray(t_us, dtype=np.int64)
         if len(self.t_us) < 2 or tq.min() < self.t_us[0] or tq.max() > self.t_us[-1]:
-            span = (f"[{self.t_us[0] * 1e-6:.3f}, {self.t_us[-1] * 1e-6:.3f}] s" if len(self.t_us)
+            span = (f"[{s_from_us(self.t_us[0]):.3f}, {s_from_us(self.t_us[-1]):.3f}] s" if len(self.t_us)
                     else "nothing")
             raise TruthNotCovered(f"the truth channel covers {span}, the metrics need "
-                                  f"[{tq.min() * 1e-6:.3f}, {tq.max() * 1e-6:.3f}] s")
+                                  f"[{s_from_us(tq.min()):.3f}, {s_from_us(tq.max()):.3f}] s")
         p = np.empty((tq.size, 3))
         eu = np.empty((tq.size, 3))
         for lo in range(0, tq.size, AT_CHUNK):
@@ -84,7 +85,7 @@ class TruthSeries:
     def _at(self, tq: NDArray) -> tuple[NDArray, NDArray]:
         """``at`` for one chunk of in-span times ``tq`` [µs]."""
         i = np.clip(np.searchsorted(self.t_us, tq, side="right") - 1, 0, len(self.t_us) - 2)
-        h = ((self.t_us[i + 1] - self.t_us[i]) * 1e-6)[:, None]
+        h = s_from_us(self.t_us[i + 1] - self.t_us[i])[:, None]
         w = ((tq - self.t_us[i]) / (self.t_us[i + 1] - self.t_us[i]))[:, None]
         p = _hermite(self.p[i], self.v[i], self.p[i + 1], self.v[i + 1], w, h)
         q0 = self.q[i]
@@ -100,7 +101,7 @@ def truth_from_records(records: Iterable[tuple[int, dict]]) -> TruthSeries:
     """TruthSeries from ``(log_time_ns, /sitl/truth dict)`` pairs (NED/FRD → ENU/FLU)."""
     t, p, v, q, qd = [], [], [], [], []
     for t_ns, d in records:
-        t.append(round(t_ns / 1000))
+        t.append(us_from_ns(t_ns))
         p.append(enu_from_ned(d["p_ned"]))
         v.append(enu_from_ned(d["v_ned"]))
         qq = q_enu_flu_from_ned_frd(d["q"])

@@ -36,6 +36,8 @@ from pathlib import Path
 
 import numpy as np
 
+from mavlink_defs.timebase import NS_PER_S
+
 __all__ = [
     "BOUNDS",
     "FACTOR",
@@ -128,7 +130,7 @@ def recording_truth(s: dict, skip_s: float = 0.0) -> tuple[dict, np.ndarray, np.
     the latest sample at or before it); attitude against the filtered command. ``skip_s``: leave
     out the first seconds of the phase (the initial transient)."""
     sel = _metrics_phase(s)
-    t0, t1 = s["t_sm"][sel][0] + int(skip_s * 1e9), s["t_sm"][sel][-1]
+    t0, t1 = s["t_sm"][sel][0] + int(skip_s * NS_PER_S), s["t_sm"][sel][-1]
     rows = np.nonzero((s["t_tr"] >= t0) & (s["t_tr"] <= t1))[0]
     k = np.searchsorted(s["t_sm"], s["t_tr"][rows], side="right") - 1
     keep = sel[k]

@@ -19,6 +19,8 @@ from typing import Any
 
 import numpy as np
 
+from mavlink_defs.timebase import US_PER_S, us_from_s
+
 __all__ = ["AXES", "fly_truth", "rmse_3d"]
 
 AXES = ("x", "y", "z", "roll", "pitch", "yaw")
@@ -38,7 +40,7 @@ def _fly_recording_truth(sc, controller, mode, seed, duration, gains, payload_dr
     from harness import engine
     from sitl.runner import Runner
     truth: dict[int, tuple] = {}
-    drop_us = None if payload_drop_s is None else int(payload_drop_s * 1e6)
+    drop_us = None if payload_drop_s is None else int(payload_drop_s * US_PER_S)
 
     class _TruthRunner(Runner):
         def steps(self):
@@ -69,7 +71,7 @@ def _truth_axes(r, truth: dict[int, tuple]) -> dict:
     smp = _metric_samples(r)
     p, pd, eu, eud = [], [], [], []
     for s in smp:
-        tr = truth.get(round(s.state.t * 1e6))
+        tr = truth.get(us_from_s(s.state.t))
         if tr is None:
             continue
         p.append(enu_from_ned(tr[0]))

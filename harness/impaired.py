@@ -25,6 +25,7 @@ import itertools
 import numpy as np
 
 from mavlink_defs.impair import Impairment, parse_spec
+from mavlink_defs.timebase import us_from_s
 
 __all__ = ["ROBUSTNESS_SPEC", "SimLinkImpairment"]
 
@@ -91,7 +92,7 @@ class SimLinkImpairment:
         slot = t_us // DOWNLINK_SLOT_US
         if slot != self._slot[0]:
             delays = self.down.delays_s()
-            self._slot = (slot, int(round(min(delays) * 1e6)) if delays else -1)
+            self._slot = (slot, us_from_s(min(delays)) if delays else -1)
             self.counts["down_sent" if delays else "down_lost"] += 1
         if self._slot[1] < 0 and self._last_sent is not None:
             return self._last_sent

@@ -22,6 +22,7 @@ from mavlink_defs.fastgen import FAST_MESSAGES
 from mavlink_defs.generated import fastcodec
 from mavlink_defs.mav import mav
 from mavlink_defs.recording.synthetic import random_message
+from mavlink_defs.timebase import US_PER_S
 
 __all__ = ["codec_breakdown_us", "codec_us", "main"]
 
@@ -33,7 +34,7 @@ def _best_us(fn: Callable[[], object], n: int, repeats: int) -> float:
         for _ in range(n):
             fn()
         best = min(best, time.perf_counter() - t0)
-    return best / n * 1e6
+    return best / n * US_PER_S
 
 
 def _link():

@@ -40,6 +40,7 @@ import types
 from pathlib import Path
 
 from mavlink_defs.config import ConfigError
+from mavlink_defs.timebase import TEN_US_PER_S
 
 __all__ = ["KEY_ENV", "key_from_text", "load_key", "signing_timestamp", "enable", "disable", "SIGN_CFG_DISABLED",
            "SIGN_CFG_OFFBOARD", "SIGN_CFG_ALL", "sign_frame", "KeyStore", "UNSIGNED_ALLOWED", "KEY_FILE"]
@@ -100,7 +101,7 @@ def load_key(path: str | os.PathLike | None = None, env: str = KEY_ENV) -> bytes
 def signing_timestamp(now_s: float | None = None) -> int:
     """MAVLink signing timestamp: 10 µs units since 2015-01-01 UTC (wall clock when ``now_s`` is None)."""
     t = time.time() if now_s is None else now_s
-    return max(0, int((t - _EPOCH_2015) * 1e5))
+    return max(0, int((t - _EPOCH_2015) * TEN_US_PER_S))
 
 
 def _strict_check(self, msgbuf, srcSystem, srcComponent) -> bool:

@@ -16,6 +16,7 @@ import time
 
 from mavlink_defs.mav import connect, mav
 from mavlink_defs.proc import stop_process
+from mavlink_defs.timebase import US_PER_S, s_from_us
 
 __all__ = ["lockstep_echo", "main"]
 
@@ -39,7 +40,7 @@ def lockstep_echo(scenario: str = "delivery", sim_s: float = 10.0, rate_hz: floa
             if time.monotonic() > deadline or proc.poll() is not None:
                 raise RuntimeError("SITL did not start")
         parser.command_long_send(1, 1, mav.MAV_CMD_SET_MESSAGE_INTERVAL, 0,
-                                 mav.MAVLINK_MSG_ID_ODOMETRY, 1e6 / rate_hz, 0, 0, 0, 0, 0)
+                                 mav.MAVLINK_MSG_ID_ODOMETRY, US_PER_S / rate_hz, 0, 0, 0, 0, 0)
         for mid in quiet:
             parser.command_long_send(1, 1, mav.MAV_CMD_SET_MESSAGE_INTERVAL, 0, mid, -1, 0, 0, 0, 0, 0)
         zeros = [0.0] * 8
@@ -47,7 +48,7 @@ def lockstep_echo(scenario: str = "delivery", sim_s: float = 10.0, rate_hz: floa
         t_first = None
         w_first = None
         last_t = 0
-        while last_t < sim_s * 1e6:
+        while last_t < sim_s * US_PER_S:
             if not cli.select(2.0):
                 raise RuntimeError("SITL stopped answering")
             data = cli.recv()
@@ -61,9 +62,9 @@ def lockstep_echo(scenario: str = "delivery", sim_s: float = 10.0, rate_hz: floa
                         t_first, w_first = last_t, time.perf_counter()
                     n += 1
         wall = time.perf_counter() - w_first
-        sim = (last_t - t_first) * 1e-6
+        sim = s_from_us(last_t - t_first)
         return {"scenario": scenario, "rate_hz": rate_hz, "sim_s": sim, "wall_s": wall,
-                "rtf": sim / wall, "us_per_state": wall / max(1, n - 1) * 1e6}
+                "rtf": sim / wall, "us_per_state": wall / max(1, n - 1) * US_PER_S}
     finally:
         stop_process(proc)
         cli.close()

@@ -25,6 +25,7 @@ import numpy as np
 
 from mavlink_defs import jit
 from mavlink_defs.scenario import load_scenario
+from mavlink_defs.timebase import NS_PER_US, US_PER_S
 from sitl.config import sitl_config_from_mapping
 from sitl.fc.allocation import allocator_for_vehicle
 from mavlink_defs.constants import STANDARD_GRAVITY as GRAVITY
@@ -99,7 +100,7 @@ def _time_kernels(name: str, seed: int) -> dict[str, float]:
     def tick() -> None:
         v.step(u, True)
         v.estimate()
-    return {k: x * 1e6 for k, x in jit.replay_kernel_calls(tick, mods, time.perf_counter, 4000).items()}
+    return {k: x * US_PER_S for k, x in jit.replay_kernel_calls(tick, mods, time.perf_counter, 4000).items()}
 
 
 def _pct(xs: list, p: float) -> float:
@@ -125,10 +126,10 @@ def main(argv: list[str] | None = None) -> int:
             v = _vehicle(name, args.seed + r)
             n = int(round(args.seconds / v.dt))
             ts, te = _time_steps(v, n)
-            med.append(statistics.median(ts) / 1e3)
-            p99.append(_pct(ts, 0.99) / 1e3)
-            emed.append(statistics.median(te) / 1e3)
-            mean.append(statistics.fmean(ts) / 1e3)
+            med.append(statistics.median(ts) / NS_PER_US)
+            p99.append(_pct(ts, 0.99) / NS_PER_US)
+            emed.append(statistics.median(te) / NS_PER_US)
+            mean.append(statistics.fmean(ts) / NS_PER_US)
             alt = -v.plant.ned_frd()[0][2]
         tr = _vehicle(name, args.seed)
         pc = time.perf_counter_ns
@@ -137,9 +138,9 @@ def main(argv: list[str] | None = None) -> int:
             t0 = pc()
             tr.truth()
             tt.append(pc() - t0)
-        dt_us = v.dt * 1e6
+        dt_us = v.dt * US_PER_S
         m_step, m_est, m_mean = statistics.median(med), statistics.median(emed), statistics.median(mean)
-        rows.append((name, m_step, statistics.median(p99), m_mean, m_est, statistics.median(tt) / 1e3,
+        rows.append((name, m_step, statistics.median(p99), m_mean, m_est, statistics.median(tt) / NS_PER_US,
                      dt_us / m_mean, dt_us / (m_mean + m_est), alt))
     print(f"SimVehicle.step at 1 kHz, {args.seconds:g} s sim × {args.repeats} repeats "
           f"(hover, noise + wind + disturbances on; medians over repeats); compiled kernels: {jit.COMPILED}")

@@ -208,7 +208,7 @@ class Runner:
         last = self.handler.last_setpoint_time_us
         if last is None or t_state_us < 0:
             return False
-        return last == t_state_us or (last % 1000 == 0 and last == timebase.us_from_ms(timebase.ms_from_us(t_state_us)))
+        return last == t_state_us or (last % timebase.US_PER_MS == 0 and last == timebase.us_from_ms(timebase.ms_from_us(t_state_us)))
 
     def _answers_again(self) -> bool:
         """Free-running after a lockstep time-out: has the client answered a state since?

@@ -24,6 +24,7 @@ import numpy as np
 from mavlink_defs.recording.jsonify import dumps_message, jsonify
 from mavlink_defs.recording.recorder import Recorder
 from mavlink_defs.recording.synthetic import flight_like_frames, link, random_message
+from mavlink_defs.timebase import MS_PER_S, NS_PER_MS, NS_PER_S, NS_PER_US, US_PER_S, s_from_us
 from mavlink_defs.mav import mav
 
 __all__ = ["bench_recorder", "bench_step_cost", "main"]
@@ -86,13 +87,13 @@ def bench_recorder(duration_s: float = 5.0, repeats: int = 5, seed: int = 0,
     med = statistics.median(times)
     cmed = statistics.median(caller)
     out = {"messages": n_msgs, "median_s": med, "msgs_per_s": n_msgs / med,
-           "us_per_msg": med / n_msgs * 1e6, "caller_us_per_msg": cmed / n_msgs * 1e6,
+           "us_per_msg": med / n_msgs * US_PER_S, "caller_us_per_msg": cmed / n_msgs * US_PER_S,
            "bytes": size, "bytes_per_msg": size / n_msgs,
-           "jsonify_us": (t1 - t0) / len(sample) * 1e6, "dumps_us": (t2 - t1) / len(sample) * 1e6,
+           "jsonify_us": (t1 - t0) / len(sample) * US_PER_S, "dumps_us": (t2 - t1) / len(sample) * US_PER_S,
            "runs_s": times}
     if verbose:
         print(f"recorder: {n_msgs} msgs ({duration_s:.0f} s of flight-like traffic), "
-              f"median {med * 1e3:.1f} ms over {repeats} runs → {out['msgs_per_s']:.0f} msgs/s, "
+              f"median {med * MS_PER_S:.1f} ms over {repeats} runs → {out['msgs_per_s']:.0f} msgs/s, "
               f"{out['us_per_msg']:.2f} µs/msg in all, {out['caller_us_per_msg']:.2f} µs/msg on the "
               f"caller's thread, {out['bytes_per_msg']:.1f} B/msg on disk")
         print(f"jsonify {out['jsonify_us']:.2f} µs/msg, jsonify+dumps {out['dumps_us']:.2f} µs/msg")
@@ -105,16 +106,16 @@ def _flight_ops(rng: np.random.Generator, duration_s: float) -> tuple[list, list
     p = link(255, 190)
     cmds = []
     for k in range(int(duration_s * 250)):
-        t = int(k * 4e6)
+        t = k * 4 * NS_PER_MS
         m = mav.MAVLink_set_attitude_target_message(k * 4, 1, 1, 0, [1.0, 0.0, 0.0, 0.0],
                                                     0.0, 0.0, 0.0, 0.5)
         cmds.append((t, m, bytes(m.pack(p))))
-    ctrl = [(int(k * 4e6), _controller_state(rng)) for k in range(int(duration_s * 250))]
+    ctrl = [(k * 4 * NS_PER_MS, _controller_state(rng)) for k in range(int(duration_s * 250))]
     ops = []  # (time, kind, payload)
     ops += [(t, 0, (m, f)) for t, m, f in telem]
-    ops += [(t + 1000, 1, (m, f)) for t, m, f in cmds]
-    ops += [(t + 2000, 2, d) for t, d in ctrl]
-    ops += [(int(k * 2e7), 3, None) for k in range(int(duration_s * 50))]
+    ops += [(t + NS_PER_US, 1, (m, f)) for t, m, f in cmds]
+    ops += [(t + 2 * NS_PER_US, 2, d) for t, d in ctrl]
+    ops += [(k * 20 * NS_PER_MS, 3, None) for k in range(int(duration_s * 50))]
     ops.sort(key=lambda o: o[0])
     return telem, ops
 
@@ -146,7 +147,7 @@ def bench_step_cost(duration_s: float = 5.0, step_hz: float = 500.0, wait_us: fl
     """
     rng = np.random.default_rng(seed)
     _, ops = _flight_ops(rng, duration_s)
-    step_ns = int(1e9 / step_hz)
+    step_ns = int(NS_PER_S / step_hz)
     steps: list[list] = [[] for _ in range(int(duration_s * step_hz) + 1)]
     for op in ops:
         steps[min(op[0] // step_ns, len(steps) - 1)].append(op)
@@ -158,18 +159,18 @@ def bench_step_cost(duration_s: float = 5.0, step_hz: float = 500.0, wait_us: fl
             t0 = time.perf_counter()
             _replay(r, chunk)
             per_step.append(time.perf_counter() - t0)
-            select.select([a], [], [], wait_us * 1e-6)
+            select.select([a], [], [], s_from_us(wait_us))
         t0 = time.perf_counter()
         r.close()
         close_s = time.perf_counter() - t0
     a.close()
     b.close()
-    out = {"steps": len(steps), "caller_us_per_step": statistics.median(per_step) * 1e6,
-           "caller_us_per_step_mean": statistics.fmean(per_step) * 1e6, "close_s": close_s}
+    out = {"steps": len(steps), "caller_us_per_step": statistics.median(per_step) * US_PER_S,
+           "caller_us_per_step_mean": statistics.fmean(per_step) * US_PER_S, "close_s": close_s}
     if verbose:
         print(f"recording per {step_hz:.0f} Hz step (then {wait_us:.0f} µs blocked on a socket): "
               f"median {out['caller_us_per_step']:.1f} µs, mean {out['caller_us_per_step_mean']:.1f} µs "
-              f"on the caller's thread; close {close_s * 1e3:.0f} ms")
+              f"on the caller's thread; close {close_s * MS_PER_S:.0f} ms")
     return out
 
 

@@ -12,6 +12,8 @@ from __future__ import annotations
 import copy
 from typing import Any, Sequence
 
+from mavlink_defs.timebase import sec_nsec_from_ns
+
 __all__ = [
     "FRAME_TRANSFORM_NAME", "POSE_IN_FRAME_NAME", "LOG_NAME",
     "frame_transform_schema", "pose_in_frame_schema", "log_schema",
@@ -139,7 +141,7 @@ LOG_LEVEL_FROM_MAV_SEVERITY: dict[int, int] = {0: 5, 1: 5, 2: 5, 3: 4, 4: 3, 5: 
 
 def time_from_ns(t_ns: int) -> dict[str, int]:
     """Integer nanoseconds → Foxglove ``{"sec", "nsec"}`` time (both non-negative)."""
-    sec, nsec = divmod(int(t_ns), 1_000_000_000)
+    sec, nsec = sec_nsec_from_ns(t_ns)
     return {"sec": sec, "nsec": nsec}
 
 

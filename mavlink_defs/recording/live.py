@@ -22,6 +22,7 @@ from typing import Any, Callable, Mapping
 
 from mavlink_defs.recording.errors import RecordingError
 from mavlink_defs.recording.jsonify import dumps_jsonable
+from mavlink_defs.timebase import sec_nsec_from_ns
 from mavlink_defs.recording import topic_names
 
 __all__ = [
@@ -64,7 +65,8 @@ def require_foxglove():
 
 
 def _stamp(m, t_ns: int):
-    return m.Timestamp(sec=int(t_ns // 1_000_000_000), nsec=int(t_ns % 1_000_000_000))
+    sec, nsec = sec_nsec_from_ns(t_ns)
+    return m.Timestamp(sec=sec, nsec=nsec)
 
 
 class LiveServer:

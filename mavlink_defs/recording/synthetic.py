@@ -14,6 +14,7 @@ import numpy as np
 
 from mavlink_defs.mav import mav
 from mavlink_defs.recording.schema import field_specs
+from mavlink_defs.timebase import ns_from_s
 
 __all__ = ["random_message", "all_message_classes", "flight_like_frames", "link"]
 
@@ -113,4 +114,4 @@ def flight_like_frames(rng: np.random.Generator, duration_s: float, *, t0_ns: in
     for t, name in events:
         msg = random_message(by_name[name], rng, nan_fraction=0.02)
         frame = bytes(msg.pack(packer))
-        yield t0_ns + int(round(t * 1e9)), msg, frame
+        yield t0_ns + ns_from_s(t), msg, frame

@@ -31,6 +31,7 @@ from pathlib import Path
 from typing import Iterable
 
 from mavlink_defs.recording.reader import iter_raw, read_metadata
+from mavlink_defs.timebase import NS_PER_US
 
 __all__ = ["export_tlog", "utc_start_ns", "DIALECT_DIR", "mdef_dir"]
 
@@ -77,7 +78,7 @@ def export_tlog(mcap_path: str | os.PathLike, out_path: str | os.PathLike,
     pack = _TS.pack
     with open(out, "wb") as f:
         for log_time_ns, _direction, frame in iter_raw(mcap_path, dirs):
-            f.write(pack((t0 + max(0, log_time_ns)) // 1000))
+            f.write(pack((t0 + max(0, log_time_ns)) // NS_PER_US))
             f.write(frame)
             n += 1
     return n

@@ -33,6 +33,7 @@ import struct
 import time
 
 from mavlink_defs.mav import mav
+from mavlink_defs.timebase import NS_PER_US, S_PER_US, US_PER_MS
 
 __all__ = ["Handler", "SETPOINT_IDS"]
 
@@ -191,7 +192,7 @@ class Handler:
 
     # -- handlers --------------------------------------------------------------------------
     def _heartbeat(self, ep, msg, t_us):
-        ep.peers[(msg.get_srcSystem(), msg.get_srcComponent())] = t_us * 1e-6
+        ep.peers[(msg.get_srcSystem(), msg.get_srcComponent())] = t_us * S_PER_US
 
     def _command(self, ep, msg, t_us):
         if not self._for_us(msg):
@@ -221,7 +222,7 @@ class Handler:
         result, text = self._link_command(ep, cmd, params, t_us)
         if result is None:
             was_offboard = self.fc.offboard_active
-            r = self.fc.handle_command(cmd, params, t_us * 1e-6)
+            r = self.fc.handle_command(cmd, params, t_us * S_PER_US)
             result, text = r.result, r.text
             if self.fc.offboard_active and not was_offboard:
                 self.offboard_owner = (ep.name, msg.get_srcSystem(), msg.get_srcComponent())
@@ -265,7 +266,7 @@ class Handler:
         if msg.group_mlx != 0:
             self.rejected["actuator_group"] += 1
             return
-        self._count_setpoint(self.fc.on_actuator_setpoint(t_us * 1e-6, msg.controls), int(msg.time_usec))
+        self._count_setpoint(self.fc.on_actuator_setpoint(t_us * S_PER_US, msg.controls), int(msg.time_usec))
 
     def _count_setpoint(self, ok: bool, time_us: int) -> None:
         """Book-keep one setpoint: accepted (its timestamp [µs] answers a lockstep state) or invalid."""
@@ -278,18 +279,18 @@ class Handler:
     def _attitude_setpoint(self, ep, msg, t_us):
         if not self._for_us(msg) or not self._from_owner(ep, msg):
             return
-        ok = self.fc.on_attitude_setpoint(t_us * 1e-6, msg.type_mask, msg.q,
+        ok = self.fc.on_attitude_setpoint(t_us * S_PER_US, msg.type_mask, msg.q,
                                           (msg.body_roll_rate, msg.body_pitch_rate, msg.body_yaw_rate),
                                           msg.thrust)
-        self._count_setpoint(ok, int(msg.time_boot_ms) * 1000)
+        self._count_setpoint(ok, int(msg.time_boot_ms) * US_PER_MS)
 
     def _position_setpoint(self, ep, msg, t_us):
         if not self._for_us(msg) or not self._from_owner(ep, msg):
             return
-        ok = self.fc.on_position_setpoint(t_us * 1e-6, msg.coordinate_frame, msg.type_mask, (msg.x, msg.y, msg.z),
+        ok = self.fc.on_position_setpoint(t_us * S_PER_US, msg.coordinate_frame, msg.type_mask, (msg.x, msg.y, msg.z),
                                           (msg.vx, msg.vy, msg.vz), (msg.afx, msg.afy, msg.afz), msg.yaw,
                                           msg.yaw_rate)
-        self._count_setpoint(ok, int(msg.time_boot_ms) * 1000)
+        self._count_setpoint(ok, int(msg.time_boot_ms) * US_PER_MS)
 
     # -- parameters ------------------------------------------------------------------------
     def _param_value(self, name: str):
@@ -383,7 +384,7 @@ class Handler:
     def _timesync(self, ep, msg, t_us):
         # the reply is addressed to the requester (TIMESYNC's target fields, as PX4's Timesync.cpp does)
         if msg.tc1 == 0:
-            ep.send(mav.MAVLink_timesync_message(t_us * 1000, msg.ts1, msg.get_srcSystem(), msg.get_srcComponent()))
+            ep.send(mav.MAVLink_timesync_message(t_us * NS_PER_US, msg.ts1, msg.get_srcSystem(), msg.get_srcComponent()))
 
     def _ftp(self, ep, msg, t_us):
         """MAVLink FTP with no file system: sessions ACK, every path NAKs FileNotFound.

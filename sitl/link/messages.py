@@ -14,6 +14,7 @@ import math
 from mavlink_defs.frames import euler_from_quat
 from mavlink_defs.generated import fastcodec as fast
 from mavlink_defs.mav import mav
+from mavlink_defs.timebase import NS_PER_US, US_PER_MS
 
 __all__ = ["CAPABILITY_SET_ACTUATOR_TARGET", "HOME_ALT_M", "HOME_LAT_DEG", "HOME_LON_DEG", "Builder",
            "mav_type_for_rotors"]
@@ -99,7 +100,7 @@ class Builder:
     # -- helpers ---------------------------------------------------------------------------
     @property
     def _ms(self) -> int:
-        return (self.t_us // 1000) & 0xFFFFFFFF
+        return (self.t_us // US_PER_MS) & 0xFFFFFFFF
 
     def _rpy(self):
         if self._euler is None:
@@ -226,7 +227,7 @@ class Builder:
 
     def timesync(self):
         # PX4 streams TIMESYNC requests (tc1 = 0, ts1 = own time in ns).
-        return fast.TIMESYNC(0, self.t_us * 1000)
+        return fast.TIMESYNC(0, self.t_us * NS_PER_US)
 
     def altitude(self):
         e = self.est

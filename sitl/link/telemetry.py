@@ -13,6 +13,7 @@ UDP keeps one socket's order, so whatever the state depends on is already in its
 from __future__ import annotations
 
 from mavlink_defs.mav import mav
+from mavlink_defs.timebase import US_PER_S
 
 __all__ = ["ONBOARD_RATES_HZ", "NORMAL_RATES_HZ", "SEND_FIRST", "StreamScheduler"]
 
@@ -67,7 +68,7 @@ class StreamScheduler:
     __slots__ = ("_default", "_interval_us", "_next_us")
 
     def __init__(self, default_rates_hz: dict[int, float]) -> None:
-        self._default = {k: int(round(1e6 / v)) for k, v in default_rates_hz.items() if v > 0}
+        self._default = {k: int(round(US_PER_S / v)) for k, v in default_rates_hz.items() if v > 0}
         self._interval_us: dict[int, int] = dict(self._default)
         self._next_us: dict[int, int] = {k: 0 for k in self._interval_us}
         self._reorder()
