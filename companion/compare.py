@@ -457,7 +457,8 @@ def _write_json(path: str, results: list[dict], ablation: dict | None) -> None:
     cliargs.write_json(path, out_json)
 
 
-def main(argv: list[str] | None = None) -> int:
+def _parser():
+    """The ``companion compare`` argument parser."""
     import argparse
     ap = cliargs.ArgumentParser(prog="companion compare", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -492,7 +493,11 @@ def main(argv: list[str] | None = None) -> int:
                     help="figure resolution [dots per inch] (default: %(default)s)")
     ap.add_argument("--log-scale", action="store_true", help="error-vs-time figures on a log scale")
     ap.add_argument("--quiet", action="store_true", help="no progress display")
-    a = ap.parse_args(argv)
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    a = _parser().parse_args(argv)
     if a.ablation_runs < 1:
         print("companion compare: --ablation-runs must be at least 1", file=sys.stderr)
         return 2

@@ -84,6 +84,35 @@ def _check_number(file, key, v, md):
     return float(v)
 
 
+def _check_int(file: str, key: str, v: Any, md: dict) -> int:
+    if isinstance(v, bool) or not isinstance(v, int):
+        raise ConfigError(file, key, v, "must be an integer" + (f", {_fmt_range(md['range'])}" if "range" in md else ""))
+    r = md.get("range")
+    if r is not None and not (r[0] <= v <= r[1]):
+        raise ConfigError(file, key, v, _fmt_range(r))
+    return v
+
+
+def _check_str(file: str, key: str, v: Any, md: dict) -> str:
+    if not isinstance(v, str):
+        raise ConfigError(file, key, v, "must be a string")
+    ch = md.get("choices")
+    if ch is not None and v not in ch:
+        raise ConfigError(file, key, v, f"must be one of {', '.join(map(str, ch))}")
+    return v
+
+
+def _convert_tuple(tp: Any, v: Any, file: str, key: str, md: dict) -> tuple:
+    args = typing.get_args(tp)
+    if not isinstance(v, list):
+        raise ConfigError(file, key, v, "must be an array")
+    if len(args) == 2 and args[1] is Ellipsis:
+        return tuple(_convert(args[0], x, file, f"{key}[{i}]", md) for i, x in enumerate(v))
+    if len(v) != len(args):
+        raise ConfigError(file, key, v, f"must be an array of {len(args)} values")
+    return tuple(_convert(a, x, file, f"{key}[{i}]", md) for i, (a, x) in enumerate(zip(args, v)))
+
+
 def _convert(tp: Any, v: Any, file: str, key: str, md: dict) -> Any:
     origin = typing.get_origin(tp)
     if origin in (typing.Union, types.UnionType):
@@ -98,32 +127,15 @@ def _convert(tp: Any, v: Any, file: str, key: str, md: dict) -> Any:
     if tp is float:
         return _check_number(file, key, v, md)
     if tp is int:
-        if isinstance(v, bool) or not isinstance(v, int):
-            raise ConfigError(file, key, v, "must be an integer" + (f", {_fmt_range(md['range'])}" if "range" in md else ""))
-        r = md.get("range")
-        if r is not None and not (r[0] <= v <= r[1]):
-            raise ConfigError(file, key, v, _fmt_range(r))
-        return v
+        return _check_int(file, key, v, md)
     if tp is bool:
         if not isinstance(v, bool):
             raise ConfigError(file, key, v, "must be true or false")
         return v
     if tp is str:
-        if not isinstance(v, str):
-            raise ConfigError(file, key, v, "must be a string")
-        ch = md.get("choices")
-        if ch is not None and v not in ch:
-            raise ConfigError(file, key, v, f"must be one of {', '.join(map(str, ch))}")
-        return v
+        return _check_str(file, key, v, md)
     if origin is tuple:
-        args = typing.get_args(tp)
-        if not isinstance(v, list):
-            raise ConfigError(file, key, v, "must be an array")
-        if len(args) == 2 and args[1] is Ellipsis:
-            return tuple(_convert(args[0], x, file, f"{key}[{i}]", md) for i, x in enumerate(v))
-        if len(v) != len(args):
-            raise ConfigError(file, key, v, f"must be an array of {len(args)} values")
-        return tuple(_convert(a, x, file, f"{key}[{i}]", md) for i, (a, x) in enumerate(zip(args, v)))
+        return _convert_tuple(tp, v, file, key, md)
     if origin is dict:
         if not isinstance(v, dict):
             raise ConfigError(file, key, v, "must be a table")

@@ -157,6 +157,112 @@ class ValidationReport:
     summary_crc_checked: bool
 
 
+class _Tally:
+    """What the sequential pass of :func:`validate` counts; summary-section copies of schemas and
+    channels (after DataEnd) are not counted again."""
+
+    def __init__(self, path: str) -> None:
+        self.path = path
+        self.messages = self.chunks = self.schemas = self.metadata = 0
+        self.channel_ids: set[int] = set()
+        self.per_channel: dict[int, int] = {}
+        self.data_end: DataEnd | None = None
+        self.footer: Footer | None = None
+
+    def inner(self, record) -> None:
+        """A record inside a chunk."""
+        if isinstance(record, Message):
+            self.messages += 1
+            self.per_channel[record.channel_id] = self.per_channel.get(record.channel_id, 0) + 1
+        elif isinstance(record, Channel):
+            self.channel_ids.add(record.id)
+        elif isinstance(record, Schema):
+            self.schemas += 1
+
+    def add(self, record) -> None:
+        """A top-level record, in file order."""
+        if isinstance(record, Chunk):
+            self.chunks += 1
+            for inner in breakup_chunk(record, validate_crc=True):
+                self.inner(inner)
+        elif isinstance(record, (Message, Channel, Schema)):
+            if isinstance(record, Message) or self.data_end is None:
+                self.inner(record)
+        elif isinstance(record, Metadata):
+            self.metadata += 1
+        elif isinstance(record, DataEnd):
+            self.data_end = record
+        elif isinstance(record, Statistics):
+            self.check(record)
+        elif isinstance(record, Footer):
+            self.footer = record
+
+    def check(self, stats: Statistics) -> None:
+        """Raise unless ``stats`` agrees with the data section read so far."""
+        path, messages, chunks = self.path, self.messages, self.chunks
+        if stats.message_count != messages:
+            raise RecordingError(f"{path}: statistics say {stats.message_count} messages, "
+                                 f"data section has {messages}")
+        if stats.chunk_count != chunks:
+            raise RecordingError(f"{path}: statistics say {stats.chunk_count} chunks, "
+                                 f"data section has {chunks}")
+        for cid, n in stats.channel_message_counts.items():
+            if self.per_channel.get(cid, 0) != n:
+                raise RecordingError(f"{path}: channel {cid}: statistics {n} messages, "
+                                     f"data section {self.per_channel.get(cid, 0)}")
+
+
+def _sequential_pass(path: str) -> _Tally:
+    """Every record read in order with CRC validation; statistics checked on the way."""
+    tally = _Tally(path)
+    try:
+        with open(path, "rb") as f:
+            for record in StreamReader(f, emit_chunks=True, validate_crcs=True).records:
+                tally.add(record)
+    except RecordingError:
+        raise
+    except Exception as exc:  # CRCValidationError, EndOfFile, InvalidMagic, struct.error …
+        raise RecordingError(f"{path}: invalid MCAP: {type(exc).__name__}: {exc}") from exc
+    if tally.data_end is None or tally.footer is None:
+        raise RecordingError(f"{path}: no DataEnd/Footer record (unfinished file)")
+    return tally
+
+
+def _summary_crc_checked(path: str, footer: Footer) -> bool:
+    """Check the footer's summary CRC if it has one (True then); raise on a mismatch or no summary."""
+    checked = False
+    with open(path, "rb") as f:
+        blob = f.read()
+    if footer.summary_crc != 0:
+        footer_start = len(blob) - _MAGIC_LEN - _FOOTER_LEN
+        if blob[footer_start] != Opcode.FOOTER:
+            raise RecordingError(f"{path}: footer not where expected")
+        start = footer.summary_start if footer.summary_start else footer_start
+        crc = zlib.crc32(blob[start:footer_start + 1 + 8 + 8 + 8])
+        if crc != footer.summary_crc:
+            raise RecordingError(f"{path}: summary CRC mismatch: footer {footer.summary_crc}, "
+                                 f"computed {crc}")
+        checked = True
+    if footer.summary_start == 0:
+        raise RecordingError(f"{path}: no summary section (no indexes)")
+    return checked
+
+
+def _indexed_messages(path: str, chunks: int) -> int:
+    """Messages the index-based reader returns."""
+    try:
+        with open(path, "rb") as f:
+            reader = SeekingReader(f, validate_crcs=True)
+            summary = reader.get_summary()
+            if not summary.chunk_indexes and chunks:
+                raise RecordingError(f"{path}: {chunks} chunks but no chunk index")
+            return sum(1 for _ in reader.iter_messages(log_time_order=False))
+    except RecordingError:
+        raise
+    except (McapError, ValueError, struct.error) as exc:
+        raise RecordingError(f"{path}: index-based read failed: {exc}") from exc
+
+
 def validate(path: str | os.PathLike) -> ValidationReport:
     """Read the whole file with CRC validation and cross-check the summary; raise on any error.
 
@@ -171,88 +277,12 @@ def validate(path: str | os.PathLike) -> ValidationReport:
         With the first problem found.
     """
     path = os.fspath(path)
-    messages = chunks = schemas = metadata = 0
-    channel_ids: set[int] = set()
-    per_channel: dict[int, int] = {}
-    data_end: DataEnd | None = None
-    footer: Footer | None = None
-    try:
-        with open(path, "rb") as f:
-            for record in StreamReader(f, emit_chunks=True, validate_crcs=True).records:
-                if isinstance(record, Chunk):
-                    chunks += 1
-                    for inner in breakup_chunk(record, validate_crc=True):
-                        if isinstance(inner, Message):
-                            messages += 1
-                            per_channel[inner.channel_id] = per_channel.get(inner.channel_id, 0) + 1
-                        elif isinstance(inner, Channel):
-                            channel_ids.add(inner.id)
-                        elif isinstance(inner, Schema):
-                            schemas += 1
-                elif isinstance(record, Message):
-                    messages += 1
-                    per_channel[record.channel_id] = per_channel.get(record.channel_id, 0) + 1
-                elif isinstance(record, Channel):
-                    if data_end is None:
-                        channel_ids.add(record.id)
-                elif isinstance(record, Schema):
-                    if data_end is None:
-                        schemas += 1
-                elif isinstance(record, Metadata):
-                    metadata += 1
-                elif isinstance(record, DataEnd):
-                    data_end = record
-                elif isinstance(record, Statistics):
-                    stats = record
-                    if stats.message_count != messages:
-                        raise RecordingError(f"{path}: statistics say {stats.message_count} messages, "
-                                             f"data section has {messages}")
-                    if stats.chunk_count != chunks:
-                        raise RecordingError(f"{path}: statistics say {stats.chunk_count} chunks, "
-                                             f"data section has {chunks}")
-                    for cid, n in stats.channel_message_counts.items():
-                        if per_channel.get(cid, 0) != n:
-                            raise RecordingError(f"{path}: channel {cid}: statistics {n} messages, "
-                                                 f"data section {per_channel.get(cid, 0)}")
-                elif isinstance(record, Footer):
-                    footer = record
-    except RecordingError:
-        raise
-    except Exception as exc:  # CRCValidationError, EndOfFile, InvalidMagic, struct.error …
-        raise RecordingError(f"{path}: invalid MCAP: {type(exc).__name__}: {exc}") from exc
-    if data_end is None or footer is None:
-        raise RecordingError(f"{path}: no DataEnd/Footer record (unfinished file)")
-
-    summary_crc_checked = False
-    with open(path, "rb") as f:
-        blob = f.read()
-    if footer.summary_crc != 0:
-        footer_start = len(blob) - _MAGIC_LEN - _FOOTER_LEN
-        if blob[footer_start] != Opcode.FOOTER:
-            raise RecordingError(f"{path}: footer not where expected")
-        start = footer.summary_start if footer.summary_start else footer_start
-        crc = zlib.crc32(blob[start:footer_start + 1 + 8 + 8 + 8])
-        if crc != footer.summary_crc:
-            raise RecordingError(f"{path}: summary CRC mismatch: footer {footer.summary_crc}, "
-                                 f"computed {crc}")
-        summary_crc_checked = True
-    if footer.summary_start == 0:
-        raise RecordingError(f"{path}: no summary section (no indexes)")
-
-    try:
-        with open(path, "rb") as f:
-            reader = SeekingReader(f, validate_crcs=True)
-            summary = reader.get_summary()
-            if not summary.chunk_indexes and chunks:
-                raise RecordingError(f"{path}: {chunks} chunks but no chunk index")
-            indexed = sum(1 for _ in reader.iter_messages(log_time_order=False))
-    except RecordingError:
-        raise
-    except (McapError, ValueError, struct.error) as exc:
-        raise RecordingError(f"{path}: index-based read failed: {exc}") from exc
-    if indexed != messages:
-        raise RecordingError(f"{path}: indexes reach {indexed} messages, data section has {messages}")
-    return ValidationReport(messages=messages, chunks=chunks, schemas=schemas,
-                            channels=len(channel_ids), metadata=metadata,
-                            data_crc_checked=data_end.data_section_crc != 0,
+    t = _sequential_pass(path)
+    summary_crc_checked = _summary_crc_checked(path, t.footer)
+    indexed = _indexed_messages(path, t.chunks)
+    if indexed != t.messages:
+        raise RecordingError(f"{path}: indexes reach {indexed} messages, data section has {t.messages}")
+    return ValidationReport(messages=t.messages, chunks=t.chunks, schemas=t.schemas,
+                            channels=len(t.channel_ids), metadata=t.metadata,
+                            data_crc_checked=t.data_end.data_section_crc != 0,
                             summary_crc_checked=summary_crc_checked)
