@@ -72,7 +72,7 @@ def test_the_heuristic_flags_conversions_and_passes_other_units():
     flagged = ["t = t_us * 1e-6", "t_ns / 1e9", "(self.t_us // 1000) & 0xFFFFFFFF", "round(s.state.t * 1e6)",
                '"median_us": med * 1e6', "1e6 / rate_hz", "sec, nsec = divmod(t_ns, 1_000_000_000)",
                "int(msg.time_boot_ms) * 1000", "dt_us = v.dt * 1.0e6", '"step_wall_us": fly_wall / max(1, n) * 1e6',
-               "last_t < sim_s * 1e6"]
+               "last_t < sim_s * 1e6", "lag = gap_us * 1e-6"]
     passed = ["int((HOME_ALT_M - e.p_ned[2]) * 1000)", "cell_mv = int(v / cells * 1000)", 'r["alt"] * 1e-3',
               "t + 1e-9", "self.t_fc / max(1e-9, time.monotonic() - w)", "1000 + int(round(1000.0 * (value - lo)))",
               "t_us * timebase.S_PER_US", "np.array([0.01 * np.sin(t)]) + 1e-3 * rng.random(3)", "pwm_min_us: int = field(1000, range=(500, 2500))", "T ** 3"]
