@@ -22,7 +22,7 @@ import math
 import numpy as np
 
 from companion.config import AFSMCGains
-from companion.control._loop import CascadeController
+from companion.control.cascade_controller import CascadeController
 from companion.control.base import Limits, NominalModel, State, ref_pva
 from companion.control.fractional import FractionalIntegral, fractional_step
 from companion.control.hgdo import HGDO, hgdo_advance, hgdo_estimate
@@ -105,6 +105,26 @@ def afsmc_position_law(p: tuple, v: tuple, rp: np.ndarray, rv: np.ndarray, ra: n
 
 
 @njit
+def _attitude_nn_input(G: np.ndarray, eta: tuple, eta_dot: tuple, eta_d: tuple, eta_d_dot: tuple,
+                       eta_d_ddot: tuple, e: tuple, e_dot: tuple) -> tuple:
+    """(Σ Ω2, Σ Ω2²) of the rotational network input: eq. 33's Ω2, or [e, ė] (``_A_ERR`` deviation)."""
+    if G[_A_ERR] != 0.0:     # deviation: Ω2 = [e_p, ė_p] (see afsmc_position_law)
+        so = e[0] + e[1] + e[2] + e_dot[0] + e_dot[1] + e_dot[2]
+        return so, e[0] * e[0] + e[1] * e[1] + e[2] * e[2] + e_dot[0] * e_dot[0] + e_dot[1] * e_dot[1] \
+            + e_dot[2] * e_dot[2]
+    r, pch, y = eta
+    rd, pd, yd = eta_dot
+    add0, add1, add2 = eta_d_ddot
+    so = r + pch + y + eta_d[0] + eta_d[1] + eta_d[2] + rd + pd + yd + \
+        eta_d_dot[0] + eta_d_dot[1] + eta_d_dot[2] + add0 + add1 + add2
+    two = G[_A_TWO]
+    so2 = (r * r + pch * pch + y * y + eta_d[0] ** two + eta_d[1] ** two + eta_d[2] ** two + rd * rd
+           + pd * pd + yd * yd + eta_d_dot[0] ** two + eta_d_dot[1] ** two + eta_d_dot[2] ** two
+           + add0 * add0 + add1 * add1 + add2 * add2)
+    return so, so2
+
+
+@njit
 def afsmc_attitude_law(eta: tuple, eta_dot: tuple, eta_d: tuple, eta_d_dot: tuple, eta_d_ddot: tuple,
                        G: np.ndarray, beta: float, ys: np.ndarray, mem: np.ndarray, af: np.ndarray,
                        bf: np.ndarray, fc: np.ndarray, xi: np.ndarray, hk: float, dh: np.ndarray,
@@ -138,17 +158,10 @@ def afsmc_attitude_law(eta: tuple, eta_dot: tuple, eta_d: tuple, eta_d_dot: tupl
         hgdo_estimate(xi, hk, rd, pd, yd, dh)
         dh0, dh1, dh2 = dh[0], dh[1], dh[2]
     add0, add1, add2 = eta_d_ddot
-    if G[_A_ERR] != 0.0:     # deviation: Ω2 = [e_p, ė_p] (see afsmc_position_law)
-        so = er + ep + ey + edr + edp + edy
-        so2 = er * er + ep * ep + ey * ey + edr * edr + edp * edp + edy * edy
-    else:
-        so = r + pch + y + eta_d[0] + eta_d[1] + eta_d[2] + rd + pd + yd + \
-            eta_d_dot[0] + eta_d_dot[1] + eta_d_dot[2] + add0 + add1 + add2
-        two = G[_A_TWO]
-        so2 = (r * r + pch * pch + y * y + eta_d[0] ** two + eta_d[1] ** two + eta_d[2] ** two + rd * rd
-               + pd * pd + yd * yd + eta_d_dot[0] ** two + eta_d_dot[1] ** two + eta_d_dot[2] ** two
-               + add0 * add0 + add1 * add1 + add2 * add2)
-    chi2 = rbf_chi_sq(so, so2, rc, cj, cj2, work) if G[_A_NN] != 0.0 else 0.0
+    chi2 = 0.0
+    if G[_A_NN] != 0.0:
+        so, so2 = _attitude_nn_input(G, eta, eta_dot, eta_d, eta_d_dot, eta_d_ddot, (er, ep, ey), (edr, edp, edy))
+        chi2 = rbf_chi_sq(so, so2, rc, cj, cj2, work)
     J0, J1, J2 = G[_A_J], G[_A_J + 1], G[_A_J + 2]
     g2 = G[_A_G2]
     kk = G[_A_K2] + 0.5 + g2 * beta * chi2

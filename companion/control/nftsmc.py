@@ -17,7 +17,7 @@ import math
 import numpy as np
 
 from companion.config import NFTSMCGains
-from companion.control._loop import CascadeController
+from companion.control.cascade_controller import CascadeController
 from companion.control.base import Limits, NominalModel, State, law_output, ref_pva
 from mavlink_defs.jit import njit
 

@@ -167,8 +167,18 @@ class PositionControl:
         yaw_sp : float
             Yaw setpoint [rad] (heading, NED).
         """
-        kp, kv, ki, kd = self.kp_pos, self.kp_vel, self.ki_vel, self.kd_vel
-        # --- position P → velocity setpoint (PX4 _positionControl)
+        vs = self._velocity_setpoint(pos, pos_sp, vel_sp)
+        ve, ac = self._acceleration_setpoint(vs, vel, acc, acc_sp)
+        tx, ty, tz = self._thrust_vector(ac, ve)
+        self._integrate(dt, ac, tx, ty, ve)
+        # --- thrust vector → attitude (PX4 thrustToAttitude)
+        q_sp = bodyz_to_attitude(-tx, -ty, -tz, yaw_sp)
+        thrust = math.sqrt(tx * tx + ty * ty + tz * tz)
+        return PositionControlOutput(q_sp, thrust, (tx, ty, tz), (vs[0], vs[1], vs[2]), (ac[0], ac[1], ac[2]))
+
+    def _velocity_setpoint(self, pos, pos_sp, vel_sp) -> list:
+        """Position P → velocity setpoint [m/s] NED, limited (PX4 _positionControl); NaN = uncontrolled."""
+        kp = self.kp_pos
         vp = [0.0, 0.0, 0.0]
         vs = [0.0, 0.0, 0.0]
         for a in range(3):
@@ -184,7 +194,11 @@ class PositionControl:
             vs[0], vs[1] = constrain_xy(vp[0], vp[1], vs[0] - vp[0], vs[1] - vp[1], self.lim_vel_xy)
         if not math.isnan(vs[2]):
             vs[2] = min(max(vs[2], -self.lim_vel_up), self.lim_vel_down)
-        # --- velocity PID → acceleration setpoint (PX4 _velocityControl)
+        return vs
+
+    def _acceleration_setpoint(self, vs, vel, acc, acc_sp) -> tuple[list, list]:
+        """Velocity PID → (velocity error [m/s], acceleration setpoint [m/s²]) NED (PX4 _velocityControl)."""
+        kv, kd = self.kp_vel, self.kd_vel
         vi = self._vi
         vi[2] = min(max(vi[2], -STANDARD_GRAVITY), STANDARD_GRAVITY)
         ve = [0.0, 0.0, 0.0]
@@ -199,7 +213,11 @@ class PositionControl:
             ve[a] = e
             ff = acc_sp[a]
             ac[a] = av + (ff if not math.isnan(ff) else 0.0)
-        # --- acceleration → thrust vector (PX4 _accelerationControl, decoupled)
+        return ve, ac
+
+    def _thrust_vector(self, ac, ve) -> tuple[float, float, float]:
+        """Acceleration → thrust vector (normalised, NED) with vertical priority (PX4 _accelerationControl,
+        decoupled); zeroes the vertical velocity error in ``ve`` at a thrust limit (anti-windup)."""
         hov = self.hover_thrust
         n = math.sqrt(ac[0] * ac[0] + ac[1] * ac[1] + STANDARD_GRAVITY * STANDARD_GRAVITY)
         bx, by, bz = limit_tilt(-ac[0] / n, -ac[1] / n, STANDARD_GRAVITY / n, self.lim_tilt)
@@ -218,8 +236,12 @@ class PositionControl:
         txy_max = math.sqrt(txy_max2) if txy_max2 > 0.0 else 0.0
         if txy > txy_max:
             tx, ty = tx / txy * txy_max, ty / txy * txy_max
-        # horizontal tracking anti-windup (Rundqwist 1990, as PX4)
-        k_acc = STANDARD_GRAVITY / hov
+        return tx, ty, tz
+
+    def _integrate(self, dt, ac, tx, ty, ve) -> None:
+        """Velocity integrator step [m/s²] with PX4's horizontal tracking anti-windup (Rundqwist 1990)."""
+        kv, ki, vi = self.kp_vel, self.ki_vel, self._vi
+        k_acc = STANDARD_GRAVITY / self.hover_thrust
         apx, apy = tx * k_acc, ty * k_acc
         if ac[0] * ac[0] + ac[1] * ac[1] > apx * apx + apy * apy:
             lx, ly = apx, apy
@@ -232,7 +254,3 @@ class PositionControl:
             ni = vi[a] + ve[a] * ki[a] * dt
             if math.isfinite(ni):
                 vi[a] = ni
-        # --- thrust vector → attitude (PX4 thrustToAttitude)
-        q_sp = bodyz_to_attitude(-tx, -ty, -tz, yaw_sp)
-        thrust = math.sqrt(tx * tx + ty * ty + tz * tz)
-        return PositionControlOutput(q_sp, thrust, (tx, ty, tz), (vs[0], vs[1], vs[2]), (ac[0], ac[1], ac[2]))

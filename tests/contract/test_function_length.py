@@ -10,12 +10,8 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
 MAX_LINES = 60
-# Over the limit when this test landed (62 and 84 lines), in controller code under investigation then and
-# left alone; each entry must still be over, so the list only shrinks.
-KNOWN_LONG = {
-    "companion/control/afsmc.py::afsmc_attitude_law",
-    "sitl/fc/position_control.py::PositionControl.update",
-}
+# Functions allowed over the limit (none today); each entry must still be over, so the list only shrinks.
+KNOWN_LONG: set[str] = set()
 
 
 def _functions(tree: ast.AST, prefix: str = ""):
