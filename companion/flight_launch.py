@@ -14,7 +14,6 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 
-import ctypes
 import json
 import os
 import re
@@ -27,7 +26,7 @@ import time
 from pathlib import Path
 
 from companion.errors import CompanionError, NoHeartbeat, SitlExited
-from mavlink_defs.proc import free_udp_port, stop_process
+from mavlink_defs.proc import free_udp_port, preexec_die_with_parent, stop_process
 from mavlink_defs.scenario import Scenario
 
 __all__ = ["Sitl", "ImpairProxy", "wait_autopilot", "make_tmpdir", "sweep_stale_tmpdirs",
@@ -39,19 +38,6 @@ __all__ = ["Sitl", "ImpairProxy", "wait_autopilot", "make_tmpdir", "sweep_stale_
 CHILD_LOCKSTEP_TIMEOUT_S = 60.0
 SITL_START_TIMEOUT_S = 120.0   # s: the first run compiles the plant kernels (~30 s cold); a dead SITL is seen at once
 TMP_PREFIX = "companion-"
-_PR_SET_PDEATHSIG = 1
-
-
-def _die_with_parent(parent: int):
-    """preexec_fn: SIGTERM this child when the parent dies (Linux), at once if it already did."""
-    def preexec() -> None:
-        try:
-            ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0)
-        except (OSError, AttributeError):
-            pass
-        if os.getppid() != parent:
-            os._exit(1)
-    return preexec
 
 
 class Sitl:
@@ -75,7 +61,7 @@ class Sitl:
             cmd += ["--mav-sign-cfg", "1"]
         self.proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
                                      stderr=self.stderr, env=env, start_new_session=True,
-                                     preexec_fn=_die_with_parent(os.getpid()))
+                                     preexec_fn=preexec_die_with_parent())
 
     def alive(self) -> bool:
         return self.proc.poll() is None
@@ -123,7 +109,7 @@ class ImpairProxy:
                                       f"127.0.0.1:{self.port}", "--to", f"127.0.0.1:{companion_port}",
                                       "--spec", spec], stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
                                      stderr=subprocess.PIPE, start_new_session=True,
-                                     preexec_fn=_die_with_parent(os.getpid()))
+                                     preexec_fn=preexec_die_with_parent())
 
     def stop(self) -> dict:
         if self.proc.poll() is None:

@@ -22,7 +22,6 @@ import math
 import os
 import select
 import signal
-import sys
 import time
 from dataclasses import dataclass, field
 
@@ -31,6 +30,7 @@ import numpy as np
 from mavlink_defs import timebase
 from mavlink_defs.frames import enu_from_ned, q_enu_flu_from_ned_frd
 from mavlink_defs.mav import mav
+from mavlink_defs.proc import parent_death_signal
 from mavlink_defs.recording.channels import TRUTH_SCHEMA, truth_record
 from mavlink_defs.scenario import Scenario
 from mavlink_defs.recording import topic_names
@@ -446,14 +446,8 @@ class _ParentWatch:
 
     def arm_pdeathsig(self) -> None:
         """Linux: SIGTERM when the direct parent dies (prctl PR_SET_PDEATHSIG); a no-op elsewhere."""
-        if not self._direct or not sys.platform.startswith("linux"):
-            return
-        import ctypes
-        try:
-            libc = ctypes.CDLL(None, use_errno=True)
-            libc.prctl(1, signal.SIGTERM, 0, 0, 0)        # PR_SET_PDEATHSIG = 1
-        except (OSError, AttributeError):
-            pass
+        if self._direct:
+            parent_death_signal(signal.SIGTERM)
 
     def died(self) -> bool:
         if self.pid is None:
