@@ -235,6 +235,19 @@ def _recover(args) -> int:
     return 0
 
 
+def _become(module: str, args: list[str]) -> int:
+    """Replace this process by ``python -m module args`` (``os.execv``): same pid, stdio and exit
+    code, and signals reach it directly, so killing ``companion sweep`` ends the campaign rather
+    than orphaning it. Where exec does not replace the process (Windows), run it as a child."""
+    cmd = [sys.executable, "-m", module, *args]
+    if os.name != "posix":
+        import subprocess
+        return subprocess.call(cmd)
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os.execv(sys.executable, cmd)
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     if argv[:1] == ["compare"]:
@@ -244,14 +257,12 @@ def main(argv: list[str] | None = None) -> int:
         from companion.fidelity import main as fidelity_main
         return fidelity_main(argv[1:])
     if argv[:1] == ["sweep"]:
-        # harness runs both sides in one process, so it imports sitl: start it by its command
+        # harness runs both sides in one process, so it imports sitl: run it by its command
         # line (companion never imports sitl) and pass every argument through
-        import subprocess
-        return subprocess.call([sys.executable, "-m", "harness.sweep", *argv[1:]])
+        return _become("harness.sweep", argv[1:])
     if argv[:1] == ["fuzz"]:
         # the fuzzer starts both sides by their command lines: pass every argument through
-        import subprocess
-        return subprocess.call([sys.executable, "-m", "harness.fuzz", *argv[1:]])
+        return _become("harness.fuzz", argv[1:])
     args = build_parser().parse_args(argv)
     if args.command == "fly":
         import signal

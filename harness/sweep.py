@@ -6,6 +6,10 @@ seed; every controller flies the same draws. Runs execute in-process (``harness.
 real SITL loop and the real companion loop, no sockets), on a local process pool or as Ray
 tasks. Each run entry holds only what the seed determines (the draw, the controller, its
 metrics), so two engines give byte-identical ``runs``.
+
+``companion sweep`` becomes this process (``os.execv``), so signals reach the campaign itself. Pool
+workers die with it, even when it is SIGKILLed (``PR_SET_PDEATHSIG``); SIGTERM or SIGINT
+terminates them, closes the checkpoint and exits 128 + the signal's number with one line.
 """
 
 from __future__ import annotations
@@ -107,14 +111,25 @@ def _progress(total: int):
     return Progress(total, "sweep", "runs")
 
 
+def _worker_init(parent: int) -> None:
+    """Pool worker start: die with the campaign process (even a SIGKILLed one) instead of flying
+    its current run to the end, and leave Ctrl-C to the campaign (it terminates the pool)."""
+    import signal
+    from mavlink_defs.proc import die_with_parent
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    die_with_parent(parent)
+
+
 def run_local(specs: list[dict], workers: int | None = None, fn=None, on_result=None) -> list[dict]:
     """``fn`` (default ``run_one``) of every spec on a local process pool (all cores by default),
-    results in spec order; ``on_result(spec, entry)`` is called as each one arrives."""
+    results in spec order; ``on_result(spec, entry)`` is called as each one arrives. The workers
+    die with this process; an exception here (``Stopped`` on SIGTERM) terminates them."""
     import multiprocessing as mp
     bar = _progress(len(specs))
     out = []
     ctx = mp.get_context("spawn")     # clean interpreters: no inherited sockets or threads
-    with ctx.Pool(processes=workers or os.cpu_count() or 1) as pool:
+    with ctx.Pool(processes=workers or os.cpu_count() or 1, initializer=_worker_init,
+                  initargs=(os.getpid(),)) as pool:
         for sp, e in zip(specs, pool.imap(fn or run_one, specs)):
             out.append(e)
             if on_result is not None:
@@ -173,7 +188,26 @@ def _run_campaign(specs: list[dict], a) -> tuple[list[dict], int]:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """``companion sweep``: the campaign; SIGTERM / SIGINT stop it (workers terminated, checkpoint
+    closed) with a one-line message and exit code 128 + the signal's number."""
+    from mavlink_defs.proc import Stopped, stop_on_signals
+    stop_on_signals()
+    try:
+        return _main(argv)
+    except Stopped as e:
+        return _stopped(e)
+
+
+def _stopped(e, checkpoint: str | None = None) -> int:
+    """The one-line report of a campaign stopped by a signal; its exit code."""
+    kept = f"; {checkpoint} holds the finished runs, the same command resumes" if checkpoint else ""
+    print(f"companion sweep: stopped by {e.name}{kept}", file=sys.stderr)
+    return e.exit_code
+
+
+def _main(argv: list[str] | None) -> int:
     from mavlink_defs import cliargs
+    from mavlink_defs.proc import Stopped
     ap = cliargs.ArgumentParser(prog="companion sweep", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--scenario", default="delivery", help="bundled scenario name or TOML path (default: %(default)s)")
@@ -219,6 +253,8 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.monotonic()
     try:
         runs, flown = _run_campaign(specs, a)
+    except Stopped as e:
+        return _stopped(e, a.checkpoint)
     except OSError as e:
         print(f"companion sweep: {e.filename or a.checkpoint}: {e.strerror or e}", file=sys.stderr)
         return 2
