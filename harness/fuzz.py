@@ -171,7 +171,8 @@ def _offboard_heartbeat(data: bytes) -> bool | None:
     return (custom_mode >> 16) & 0xFF == 6
 
 
-from mavlink_defs.proc import free_udp_port as _free_port, stop_process  # noqa: E402
+from mavlink_defs.proc import Stopped, preexec_die_with_parent, stop_on_signals, stop_process  # noqa: E402
+from mavlink_defs.proc import free_udp_port as _free_port  # noqa: E402
 
 
 class _Injector:
@@ -218,14 +219,17 @@ class _Injector:
 
 def _launch(scenario: str, duration: float, seed: int, cport: int, relay_port: int, jpath: str,
             comp_err, sitl_err) -> tuple[subprocess.Popen, subprocess.Popen]:
-    """Start the companion (listening on ``cport``) and the lockstep SITL (sending to the relay)."""
+    """Start the companion (listening on ``cport``) and the lockstep SITL (sending to the relay);
+    both die with this process, even a SIGKILLed one."""
     comp = subprocess.Popen([sys.executable, "-m", "companion", "fly", "--scenario", scenario, "--duration",
                              repr(duration), "--seed", str(seed), "--connect", f"udpin:127.0.0.1:{cport}",
                              "--log", "none", "--json", jpath, "--quiet"],
-                            stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=comp_err)
+                            stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=comp_err,
+                            preexec_fn=preexec_die_with_parent())
     sitl = subprocess.Popen([sys.executable, "-m", "sitl", "--scenario", scenario, "--seed", str(seed),
                              "--link", f"udpout:127.0.0.1:{relay_port}", "--gcs", "none", "--lockstep", "-v"],
-                            stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=sitl_err)
+                            stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=sitl_err,
+                            preexec_fn=preexec_die_with_parent())
     return comp, sitl
 
 
@@ -297,6 +301,16 @@ def accuracy_difference(a: dict, b: dict) -> float:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """``companion fuzz``. SIGTERM / SIGINT stop both sides (one-line message, exit 128 + signal)."""
+    stop_on_signals()
+    try:
+        return _main(argv)
+    except Stopped as e:
+        print(f"companion fuzz: stopped by {e.name}", file=sys.stderr)
+        return e.exit_code
+
+
+def _main(argv: list[str] | None) -> int:
     ap = argparse.ArgumentParser(prog="python -m harness.fuzz", description=__doc__.split("\n\n")[0])
     ap.add_argument("--frames", type=int, default=1_000_000, help="frames to throw (half at each side)")
     ap.add_argument("--rate", type=float, default=10_000.0, help="frames per second (wall)")

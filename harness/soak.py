@@ -19,6 +19,10 @@ error, the SITL's rejected input by kind, replies the storm drew, the relay loop
 process is the link: a starved machine shows here), the kernel's drops at the SITL's and the
 companion's sockets (a flood overflows the SITL's receive buffer), and both processes' peak RSS. ``--flood-bench`` flies the same short flight twice, clean and flooded,
 and prints the two real-time factors side by side. Glue (processes, sockets).
+
+The companion and the SITL die with this process, even a SIGKILLed one (``PR_SET_PDEATHSIG``,
+``mavlink_defs.proc``); SIGTERM or SIGINT stops both cleanly and prints what was measured so far,
+then ``harness.soak: stopped by SIGTERM`` (exit code 128 + the signal's number).
 """
 
 from __future__ import annotations
@@ -29,6 +33,7 @@ import multiprocessing
 import os
 import re
 import shutil
+import signal
 import socket
 import subprocess
 import sys
@@ -40,7 +45,7 @@ import numpy as np
 
 from mavlink_defs.impair import ImpairSpec, Proxy
 from mavlink_defs.mav import mav
-from mavlink_defs.proc import free_udp_port, stop_process
+from mavlink_defs.proc import Stopped, free_udp_port, preexec_die_with_parent, stop_on_signals, stop_process
 
 _TIMEOUT_T = re.compile(r"no setpoint for t=(\d+) us")
 _RESENT = re.compile(r"lockstep: (\d+) unanswered states re-sent")
@@ -67,7 +72,10 @@ class Hostile:
 
 
 def _flood(addr: tuple[str, int], rate: float, seconds: float, seed: int) -> None:
-    """Child process: send random datagrams to ``addr`` at ``rate`` per s for ``seconds``."""
+    """Child process: send random datagrams to ``addr`` at ``rate`` per s for ``seconds``, or until
+    the parent is gone. SIGTERM ends it at once; Ctrl-C is left to the parent (it stops us)."""
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)     # forked: not the parent's ``Stopped`` handler
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     rng = np.random.default_rng(seed)
     pool = [bytes(rng.integers(0, 256, size=int(rng.integers(1, FLOOD_MAX_LEN + 1)), dtype=np.uint8))
             for _ in range(FLOOD_POOL)]
@@ -200,17 +208,21 @@ def _read_peaks(rss: dict, kdrops: dict, pids: dict, socks: dict) -> None:
 
 
 def _start(scenario: str, sim_s: float, seed: int, relay_port: int, companion_port: int, gcs_port: int, tmp: str):
+    """Start the companion (listening on ``companion_port``) and the lockstep SITL (sending to the
+    relay); both die with this process, even a SIGKILLed one (``preexec_die_with_parent``)."""
     jpath = os.path.join(tmp, "result.json")
     errs = (tempfile.TemporaryFile(), tempfile.TemporaryFile())  # noqa: SIM115  closed with the processes
     comp = subprocess.Popen([sys.executable, "-m", "companion", "fly", "--scenario", scenario, "--duration",
                              repr(sim_s), "--seed", str(seed), "--connect", f"udpin:127.0.0.1:{companion_port}",
                              "--log", "none", "--json", jpath, "--quiet"],
-                            stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=errs[0])
+                            stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=errs[0],
+                            preexec_fn=preexec_die_with_parent())
     sitl = subprocess.Popen([sys.executable, "-m", "sitl", "--scenario", scenario, "--seed", str(seed),
                              "--link", f"udpout:127.0.0.1:{relay_port}", "--gcs", f"udpout:127.0.0.1:{gcs_port}",
                              "--lockstep", "--lockstep-timeout", f"{LOCKSTEP_TIMEOUT_S:g}",
                              "--lockstep-resend", f"{LOCKSTEP_RESEND_S:g}", "--parent-pid", str(os.getpid()), "-v"],
-                            stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=errs[1])
+                            stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=errs[1],
+                            preexec_fn=preexec_die_with_parent())
     return comp, sitl, errs, jpath
 
 
@@ -232,6 +244,20 @@ def _sitl_summary(stderr: str, flown_us: int) -> tuple[dict, int, int]:
     return rej, timeouts, resent
 
 
+def _stop_all(flooder, comp: subprocess.Popen, sitl: subprocess.Popen, asked: bool) -> None:
+    """Stop the flooder, the companion (SIGTERM when we were ``asked`` to stop, so it finishes
+    cleanly; SIGKILL when it overran the deadline) and the SITL."""
+    if flooder is not None:
+        flooder.terminate()
+        flooder.join(5.0)
+    if asked:
+        stop_process(comp, 15.0)
+    elif comp.poll() is None:
+        comp.kill()
+        comp.wait()
+    stop_process(sitl, 15.0)
+
+
 def soak(sim_s: float, hostile: Hostile, *, scenario: str = "paper", seed: int = 1, flood_seed: int = 1,
          timeout_s: float | None = None) -> dict:
     """Fly ``sim_s`` s of FC time under ``hostile``; returns what survived (see ``main``)."""
@@ -246,6 +272,7 @@ def soak(sim_s: float, hostile: Hostile, *, scenario: str = "paper", seed: int =
     stalls = _Stalls()
     next_rss = 0.0
     deadline = time.monotonic() + (timeout_s if timeout_s is not None else 120.0 + 20.0 * sim_s)
+    stopped: Stopped | None = None
     try:
         last = time.monotonic()
         while comp.poll() is None and sitl.poll() is None and time.monotonic() < deadline:
@@ -264,15 +291,11 @@ def soak(sim_s: float, hostile: Hostile, *, scenario: str = "paper", seed: int =
                 next_rss = now + 1.0
                 _read_peaks(rss, kdrops, {"sitl": sitl.pid, "companion": comp.pid},
                             {"sitl_offboard": proxy.a_addr, "companion": ("127.0.0.1", cport)})
+    except Stopped as e:         # SIGTERM / SIGINT (``main``): stop both sides, report what we have
+        stopped = e
     finally:
-        if flooder is not None:
-            flooder.terminate()
-            flooder.join(5.0)
-        timed_out = comp.poll() is None
-        if timed_out:
-            comp.kill()
-            comp.wait()
-        stop_process(sitl, 15.0)
+        timed_out = stopped is None and comp.poll() is None
+        _stop_all(flooder, comp, sitl, stopped is not None)
         proxy.close()
         gcs.close()
     out = [(e.seek(0), e.read().decode(errors="replace"))[1] for e in errs]
@@ -289,7 +312,8 @@ def soak(sim_s: float, hostile: Hostile, *, scenario: str = "paper", seed: int =
             "rtf": res.get("fly_sim_s", sim_s) / fly_wall, "lockstep_timeouts": timeouts,
             "lockstep_resends": resent, "sitl_rejected": rej, "gcs": gcs.counts, "proxy": dict(proxy.counts),
             "rss_mb": rss, "kernel_drops": kdrops, "relay_stalls": stalls.to_json(), "reason": res.get("reason", ""), "max_position_error_m": res.get("max_position_error_m"),
-            "companion_error": out[0].strip().splitlines()[-1:] if comp.returncode else []}
+            "companion_error": out[0].strip().splitlines()[-1:] if comp.returncode else [],
+            "stopped_by": stopped.signum if stopped is not None else None}
 
 
 def junk_cost_us(n: int = 50_000, seed: int = 1) -> float:
@@ -327,10 +351,17 @@ def junk_cost_us(n: int = 50_000, seed: int = 1) -> float:
         tx.close()
 
 
+def _not_stopped(r: dict) -> dict:
+    """``r``, unless its soak was stopped by a signal: then ``Stopped`` again (a bench half-flown is no bench)."""
+    if r["stopped_by"] is not None:
+        raise Stopped(r["stopped_by"])
+    return r
+
+
 def flood_bench(rate: float, sim_s: float = 10.0, seed: int = 1) -> dict:
     """The same flight clean and under a flood of ``rate`` random datagrams/s: both RTFs and their ratio."""
-    clean = soak(sim_s, Hostile(), seed=seed)
-    flooded = soak(sim_s, Hostile(flood_hz=rate), seed=seed)
+    clean = _not_stopped(soak(sim_s, Hostile(), seed=seed))
+    flooded = _not_stopped(soak(sim_s, Hostile(flood_hz=rate), seed=seed))
     cost = junk_cost_us()
     return {"rate": rate, "sim_s": sim_s, "rtf_clean": clean["rtf"], "rtf_flood": flooded["rtf"],
             "ratio": flooded["rtf"] / clean["rtf"], "completed": clean["completed"] and flooded["completed"],
@@ -355,9 +386,26 @@ def _print_soak(r: dict, sim_s: float) -> None:
         print(f"  not completed: {r['reason']}")
     if r["companion_error"]:
         print(f"  companion: {r['companion_error'][0]}")
+    if r["stopped_by"] is not None:
+        print(f"  stopped by {signal.Signals(r['stopped_by']).name}: the companion and the SITL were stopped")
 
 
 def main(argv: list[str] | None = None) -> int:
+    """``python -m harness.soak``. SIGTERM / SIGINT stop the companion and the SITL, print what
+    was measured so far and a one-line message; exit code 128 + the signal's number."""
+    stop_on_signals()
+    try:
+        return _main(argv)
+    except Stopped as e:
+        return _stopped(e)
+
+
+def _stopped(e: Stopped) -> int:
+    print(f"harness.soak: stopped by {e.name}", file=sys.stderr)
+    return e.exit_code
+
+
+def _main(argv: list[str] | None) -> int:
     ap = argparse.ArgumentParser(prog="python -m harness.soak", description=__doc__.split("\n\n")[0])
     ap.add_argument("--sim-s", type=float, default=1800.0, help="flight length [s of FC time]")
     ap.add_argument("--flood", type=float, default=50_000.0, help="random datagrams per s at the SITL")
@@ -390,6 +438,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.json_path:
         with open(args.json_path, "w") as f:
             json.dump(r, f, indent=2)
+    if r.get("stopped_by") is not None:
+        return _stopped(Stopped(r["stopped_by"]))
     return 0 if r["completed"] else 1
 
 
