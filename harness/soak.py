@@ -46,6 +46,7 @@ import numpy as np
 from mavlink_defs.impair import ImpairSpec, Proxy
 from mavlink_defs.mav import mav
 from mavlink_defs.proc import Stopped, free_udp_port, preexec_die_with_parent, stop_on_signals, stop_process
+from mavlink_defs.timebase import S_PER_US, US_PER_S, us_from_s
 
 _TIMEOUT_T = re.compile(r"no setpoint for t=(\d+) us")
 _RESENT = re.compile(r"lockstep: (\d+) unanswered states re-sent")
@@ -139,7 +140,7 @@ class _Gcs:
         if self.h.gcs_odometry_hz > 0 and not self._asked:
             self._asked = True
             self._send(mav.MAVLink_command_long_message(1, 1, mav.MAV_CMD_SET_MESSAGE_INTERVAL, 0,
-                                                        mav.MAVLINK_MSG_ID_ODOMETRY, 1e6 / self.h.gcs_odometry_hz,
+                                                        mav.MAVLINK_MSG_ID_ODOMETRY, US_PER_S / self.h.gcs_odometry_hz,
                                                         0, 0, 0, 0, 0))
         el = now - self._t0
         for _ in range(int(el * self.h.param_storm_hz) - self.counts["param_requests"]):
@@ -304,7 +305,7 @@ def soak(sim_s: float, hostile: Hostile, *, scenario: str = "paper", seed: int =
         with open(jpath) as f:
             res = json.load(f)
     shutil.rmtree(tmp, ignore_errors=True)       # nothing left in the temporary directory
-    flown_us = round(1e6 * res["sim_s"]) if "sim_s" in res else 2**63    # no result: every time-out counts
+    flown_us = us_from_s(res["sim_s"]) if "sim_s" in res else 2**63    # no result: every time-out counts
     rej, timeouts, resent = _sitl_summary(out[1], flown_us)
     fly_wall = res.get("fly_wall_s") or res.get("wall_s") or float("nan")
     return {"completed": bool(res.get("completed")), "timed_out": timed_out, "companion_exit": comp.returncode,
@@ -344,7 +345,7 @@ def junk_cost_us(n: int = 50_000, seed: int = 1) -> float:
                 if ep.rx_junk >= k * len(pool):
                     break
             cpu += time.thread_time() - t0
-        return 1e6 * cpu / max(1, ep.rx_junk)
+        return US_PER_S * cpu / max(1, ep.rx_junk)
     finally:
         ep.close()
         rx.close()
@@ -368,7 +369,7 @@ def flood_bench(rate: float, sim_s: float = 10.0, seed: int = 1) -> dict:
             "completed_each": [clean["completed"], flooded["completed"]],
             "companion_error": clean["companion_error"] + flooded["companion_error"],
             "flood_rejected": flooded["sitl_rejected"], "junk_cost_us": cost,
-            "cpu_share_at_rate": cost * 1e-6 * rate}
+            "cpu_share_at_rate": cost * S_PER_US * rate}
 
 
 def _print_soak(r: dict, sim_s: float) -> None:

@@ -19,7 +19,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[2]
 ALLOWED = {"mavlink_defs/timebase.py": "the one module that converts"}
 # Files another session owned while this contract landed; each still holds raw time conversions.
-PENDING = {"harness/soak.py": "1e6 / gcs_odometry_hz, round(1e6 * sim_s), 1e6 * cpu, cost * 1e-6 * rate"}
+PENDING: dict[str, str] = {}
 
 _LIT = r"(?<![\w.])(?:1(?:\.0*)?[eE][+-]?0*[369]|1_?000(?:_?000){0,2}(?:\.0*)?|0\.001|0\.000_?001)(?![\w.])"
 _OP = r"(?:(?<!\*)\*(?!\*)|//?|%)"
