@@ -26,11 +26,11 @@ from companion.metrics import (
     AXES,
     FlightMetrics,
     WindowNotCovered,
+    axis_error,
     check_window,
     compute_metrics,
-    error_axes,
     first_settling,
-    tracking_errors,
+    source_stats,
 )
 from companion.truth import TruthNotCovered, TruthSeries
 
@@ -107,11 +107,25 @@ def _rows(sel: NDArray) -> NDArray | slice:
     return slice(None) if sel.all() else sel
 
 
+def _max_distance(p: NDArray, p_d: NDArray, rows: NDArray | slice, chunk: int = 16384) -> float:
+    """max ‖p − p_d‖ [m] over ``rows`` (a slice of every row or a bool mask) of (n, 3) positions,
+    ``chunk`` rows at a time (no (n, 3) temporaries)."""
+    mask = rows if isinstance(rows, np.ndarray) else None
+    best = []
+    for lo in range(0, len(p), chunk):
+        a, b = p[lo:lo + chunk], p_d[lo:lo + chunk]
+        if mask is not None:
+            a, b = a[mask[lo:lo + chunk]], b[mask[lo:lo + chunk]]
+        if len(a):
+            best.append(np.linalg.norm(a - b, axis=1).max())
+    return float(max(best))
+
+
 def metrics_phase(phase: NDArray) -> tuple[NDArray, str]:
     """(mask, name) of the metrics phase: the spiral on missions (they take off first), else all."""
-    ph = set(phase.tolist())
-    if "spiral" in ph and "takeoff" in ph:
-        return phase == "spiral", "spiral"
+    spiral = phase == "spiral"
+    if spiral.any() and (phase == "takeoff").any():     # no list of every step's phase
+        return spiral, "spiral"
     return np.ones(len(phase), dtype=bool), "whole"
 
 
@@ -125,14 +139,10 @@ class Sourced:
     notes: list[str] = field(default_factory=list)
 
 
-def _stats(t, e, settled_from):
-    whole = error_axes(e)
-    settled = None if settled_from is None else error_axes(e[t >= settled_from])
-    return whole, settled
-
-
 def evaluate(s: StepSeries, truth: TruthSeries | None, sel: NDArray) -> Sourced:
-    """Truth (when given and covering the steps) and estimate metrics over the steps ``sel``."""
+    """Truth (when given and covering the steps) and estimate metrics over the steps ``sel``.
+
+    One error column at a time (``source_stats``), the steps' columns read in place."""
     notes: list[str] = []
     p_true = eu_true = None
     if truth is not None:
@@ -142,19 +152,22 @@ def evaluate(s: StepSeries, truth: TruthSeries | None, sel: NDArray) -> Sourced:
             notes.append(f"truth not used: {e}")
     source = "truth" if p_true is not None else "estimate"
     p, eu = (p_true, eu_true) if p_true is not None else (s.p_est, s.euler_est)
-    sel = _rows(sel)
-    t = s.t[sel]
-    e_prim = tracking_errors(p[sel], s.p_d[sel], eu[sel], s.euler_cmd[sel])
-    ts = first_settling(t, e_prim[:, :3]) if t.size else float("nan")
+    rows = _rows(sel)
+    t = s.t[rows]
+    prim = (p, s.p_d, eu, s.euler_cmd)
+    e_pos = np.empty((t.size, 3))
+    for i in range(3):
+        e_pos[:, i] = axis_error(i, *prim, rows=rows)
+    ts = first_settling(t, e_pos) if t.size else float("nan")
+    del e_pos
     settled_from = float(ts) if np.isfinite(ts) else None
-    e_est = tracking_errors(s.p_est[sel], s.p_d[sel], s.euler_est[sel], s.euler_cmd[sel])
-    est, est_settled = _stats(t, e_est, settled_from)
+    after = None if settled_from is None else t >= settled_from
+    est, est_settled = source_stats((s.p_est, s.p_d, s.euler_est, s.euler_cmd), rows, after)
     c: dict = {"metrics_source": source, "truth": None, "truth_settled": None, "settled_from_s": settled_from,
                "estimate": est, "estimate_settled": est_settled}
     if p_true is not None:
-        c["truth"], c["truth_settled"] = _stats(t, e_prim, settled_from)
-    raw = tracking_errors(p[sel], s.p_d[sel], eu[sel], s.euler_raw[sel])[:, 3:]
-    c["attitude_raw"] = error_axes(raw, AXES[3:])
+        c["truth"], c["truth_settled"] = source_stats(prim, rows, after)
+    c["attitude_raw"] = source_stats((p, s.p_d, eu, s.euler_raw), rows, axes=range(3, 6))[0]
     return Sourced(source=source, p=p, euler=eu, contract=c, notes=notes)
 
 
@@ -236,7 +249,7 @@ def summarize(s: StepSeries, truth: TruthSeries | None, window_s: tuple[float, f
     # "metrics" and "steady" hold the per-axis errors only (issue 3's shape); the rest goes beside
     extra["details"] = {k: v for k, v in mj.items() if k not in AXES}
     extra["phase_metrics"] = phase_name
-    extra["max_position_error_m"] = float(np.linalg.norm(src.p[sel] - s.p_d[sel], axis=1).max())
+    extra["max_position_error_m"] = _max_distance(src.p, s.p_d, sel)
     return Summary(table=m, metrics={a: mj[a] for a in AXES}, steady=steady, extra=extra,
                    contract={k: src.contract[k] for k in CONTRACT_KEYS})
 

@@ -1,10 +1,13 @@
 """Per-step columns for the post-flight metrics, kept compact (pure).
 
 A controller step's ``Sample`` (state, reference, command, internals dict) costs ~4 KB; the
-metrics need 22 numbers of it. ``StepLog`` keeps those numbers in preallocated float64 blocks
-(≈ 190 bytes per step: 57 MB for a 600 s flight at 500 Hz) and hands them to
+metrics need 22 numbers of it. ``StepLog`` keeps those numbers as the rows of ONE float64 array
+(184 bytes per step: 55 MB for a 600 s flight at 500 Hz) and hands them to
 ``companion.flight_metrics`` as the same ``StepSeries`` that ``series_from_samples`` builds from
-the samples themselves, value for value. The samples go to the recording as they are made.
+the samples themselves, value for value, its columns VIEWS into that array (no second copy).
+The array is reserved for the expected steps up front and at least ``_MIN_BYTES`` big, so glibc
+maps it with mmap: reserved rows cost resident memory only once written, and freeing it gives
+the memory back to the system. The samples go to the recording as they are made.
 """
 
 from __future__ import annotations
@@ -17,24 +20,31 @@ from mavlink_defs.timebase import us_from_s
 
 __all__ = ["StepLog"]
 
-_BLOCK = 8192     # rows per allocation
-_FREED = np.empty((0, 0))   # what a released block becomes
-# column layout: t, t_us, phase code, step wall time [s], p_d 3, p_est 3, euler_est 3, euler_cmd 3, euler_raw 3, u 4
+_MIN_BYTES = 32 << 20    # glibc serves a request this big with mmap whatever its dynamic threshold
+# column layout: t, t_us (int64 bits), phase code, step wall time [s], p_d 3, p_est 3, euler_est 3, euler_cmd 3,
+# euler_raw 3, u 4
 _T, _TUS, _PH, _DT, _PD, _PE, _EE, _EC, _ER, _U, _NCOL = 0, 1, 2, 3, 4, 7, 10, 13, 16, 19, 23
-# StepSeries field → (first column, width)
-_SERIES_COLS = {"t": (_T, 1), "phase": (_PH, 1), "p_d": (_PD, 3), "p_est": (_PE, 3), "euler_est": (_EE, 3),
+# StepSeries float field → (first column, width)
+_SERIES_COLS = {"t": (_T, 1), "p_d": (_PD, 3), "p_est": (_PE, 3), "euler_est": (_EE, 3),
                 "euler_cmd": (_EC, 3), "euler_raw": (_ER, 3), "u": (_U, 4)}
 
 
-class StepLog:
-    """The metrics columns of every controller step of one flight."""
+def _rows(n: int) -> np.ndarray:
+    """An uninitialised (≥ n, _NCOL) float64 array, at least ``_MIN_BYTES`` (mmap-backed)."""
+    return np.empty((max(n, -(-_MIN_BYTES // (8 * _NCOL))), _NCOL))
 
-    def __init__(self, mode: str) -> None:
+
+class StepLog:
+    """The metrics columns of every controller step of one flight.
+
+    ``expected_steps``: how many steps the flight will likely make (reserved at once; the
+    log doubles, one copy, if the flight makes more)."""
+
+    def __init__(self, mode: str, expected_steps: int = 0) -> None:
         self.mode = mode
-        self._blocks: list[np.ndarray] = []
+        self._a = _rows(expected_steps)
         self._n = 0
         self._phases: dict[str, int] = {}
-        self._tus_blocks: list[np.ndarray] = []
         self.last = None                 # the last Sample (progress line)
 
     def __len__(self) -> int:
@@ -43,15 +53,16 @@ class StepLog:
     def add(self, smp, step_s: float) -> tuple[np.ndarray, np.ndarray]:
         """Keep one ``Sample`` (and its controller time ``step_s`` [s]); returns the tracked
         attitude command [rad] and command vector it computed (the recording uses them)."""
-        i = self._n % _BLOCK
-        if i == 0:
-            self._blocks.append(np.empty((_BLOCK, _NCOL)))
-            self._tus_blocks.append(np.empty(_BLOCK, dtype=np.int64))
-        row = self._blocks[-1][i]
+        i = self._n
+        if i == len(self._a):
+            grown = _rows(2 * i)
+            grown[:i] = self._a
+            self._a = grown
+        row = self._a[i]
         euler_cmd = tracked_attitude(self.mode, smp.command, smp.internals)
         u = command_vector(smp.command)
         row[_T] = smp.t
-        self._tus_blocks[-1][i] = us_from_s(smp.state.t)
+        row[_TUS:_TUS + 1].view(np.int64)[0] = us_from_s(smp.state.t)
         row[_PH] = self._phases.setdefault(smp.phase, len(self._phases))
         row[_DT] = step_s
         row[_PD:_PD + 3] = smp.ref.p
@@ -64,37 +75,27 @@ class StepLog:
         self.last = smp
         return euler_cmd, u
 
-    def _column(self, lo: int, hi: int | None = None) -> np.ndarray:
-        """Columns ``lo:hi`` of every step as one contiguous array (one copy, block by block)."""
-        if not self._blocks:
-            return np.empty(0) if hi is None else np.empty((0, hi - lo))
-        parts = [b[:, lo] if hi is None else b[:, lo:hi] for b in self._blocks]
-        return np.concatenate(parts)[:self._n]
+    @property
+    def nbytes(self) -> int:
+        """Bytes of the rows written so far (what the log holds resident) [B]."""
+        return self._n * self._a.itemsize * _NCOL
 
     def step_times(self) -> np.ndarray:
-        """Controller step wall times [s], one per step."""
-        return self._column(_DT)
+        """Controller step wall times [s], one per step (a view into the log)."""
+        return self._a[:self._n, _DT]
 
     def series(self, release: bool = False) -> StepSeries:
-        """The ``StepSeries`` of every step kept (as ``series_from_samples`` gives it).
+        """The ``StepSeries`` of every step kept (as ``series_from_samples`` gives it); its
+        columns are views into the log (``phase`` alone is built: the phase names).
 
-        ``release``: free each block once it is copied, so the copy never doubles the log (the
-        log is empty afterwards: take ``step_times()`` first).
+        ``release``: the log lets go of its rows (it is empty afterwards: take ``step_times()``
+        first); they live on in the series and are freed with it.
         """
-        n = self._n
-        out = {name: np.empty(n) if w == 1 else np.empty((n, w)) for name, (_, w) in _SERIES_COLS.items()}
-        t_us = np.empty(n, dtype=np.int64)
-        for k in range(len(self._blocks)):
-            lo = k * _BLOCK
-            m = min(_BLOCK, n - lo)
-            b = self._blocks[k]
-            for name, (c, w) in _SERIES_COLS.items():
-                out[name][lo:lo + m] = b[:m, c] if w == 1 else b[:m, c:c + w]
-            t_us[lo:lo + m] = self._tus_blocks[k][:m]
-            if release:
-                self._blocks[k] = self._tus_blocks[k] = _FREED
-        if release:
-            self._blocks, self._tus_blocks = [], []
+        a = self._a[:self._n]
+        out = {name: a[:, c] if w == 1 else a[:, c:c + w] for name, (c, w) in _SERIES_COLS.items()}
         names = np.array(sorted(self._phases, key=self._phases.get) or [""])
-        phase = names[out.pop("phase").astype(np.int64)]
+        phase = names[a[:, _PH].astype(np.int64)]
+        t_us = a[:, _TUS:_TUS + 1].view(np.int64)[:, 0]
+        if release:
+            self._a = np.empty((0, _NCOL))
         return StepSeries(t_us=t_us, phase=phase, **out)

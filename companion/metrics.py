@@ -24,6 +24,7 @@ __all__ = [
     "AxisStats",
     "FlightMetrics",
     "WindowNotCovered",
+    "axis_error",
     "axis_stats",
     "check_window",
     "compute_metrics",
@@ -32,6 +33,7 @@ __all__ = [
     "format_table",
     "overshoot",
     "settling_time",
+    "source_stats",
     "tracking_errors",
 ]
 
@@ -94,25 +96,52 @@ def check_window(t: ArrayLike, window: tuple[float, float]) -> None:
         raise WindowNotCovered(f"window [{w0:g}, {w1:g}] s is not covered by the flight's {have}")
 
 
+def axis_error(i: int, p: ArrayLike, p_d: ArrayLike, euler: ArrayLike, euler_d: ArrayLike,
+               rows: slice | np.ndarray = slice(None)) -> np.ndarray:
+    """(m,) actual − desired of axis ``AXES[i]`` over ``rows`` (a slice or a bool mask): x, y, z [m]
+    from ``p``/``p_d``, roll, pitch, yaw [rad] from ``euler``/``euler_d`` (each (n, 3)), the yaw
+    wrapped to [−π, π). One column at a time: a whole flight's errors never exist all at once."""
+    a, b = (p, p_d) if i < 3 else (euler, euler_d)
+    k = i % 3
+    e = np.asarray(a, float).reshape(-1, 3)[rows, k] - np.asarray(b, float).reshape(-1, 3)[rows, k]
+    if i == 5:
+        e = (e + np.pi) % (2 * np.pi) - np.pi
+    return e
+
+
 def tracking_errors(p: ArrayLike, p_d: ArrayLike, euler: ArrayLike, euler_d: ArrayLike) -> np.ndarray:
     """(n, 6) actual − desired: x, y, z [m] and roll, pitch, yaw [rad] (yaw wrapped to [−π, π))."""
-    p = np.asarray(p, float).reshape(-1, 3)
-    e = np.empty((p.shape[0], 6))     # filled in place: no (n, 3) temporaries beside the result
-    np.subtract(p, np.asarray(p_d, float).reshape(-1, 3), out=e[:, :3])
-    np.subtract(np.asarray(euler, float).reshape(-1, 3), np.asarray(euler_d, float).reshape(-1, 3), out=e[:, 3:])
-    e[:, 5] = (e[:, 5] + np.pi) % (2 * np.pi) - np.pi
+    e = np.empty((np.asarray(p, float).reshape(-1, 3).shape[0], 6))
+    for i in range(6):
+        e[:, i] = axis_error(i, p, p_d, euler, euler_d)
     return e
+
+
+def _json_stats(e: np.ndarray) -> dict[str, float | None]:
+    """{rmse, mae, max, mean} of one error column; NaN → None."""
+    st = axis_stats(e).to_json()
+    return {k: (st[k] if np.isfinite(st[k]) else None) for k in ("rmse", "mae", "max", "mean")}
 
 
 def error_axes(e: ArrayLike, axes: tuple[str, ...] = AXES) -> dict[str, dict[str, float | None]]:
     """{axis: {rmse, mae, max, mean}} of error columns ``e`` (n, len(axes)); NaN → None."""
     e = np.asarray(e, dtype=float).reshape(-1, len(axes))
-    out = {}
-    for i, a in enumerate(axes):
-        st = axis_stats(e[:, i]).to_json()
-        out[a] = {k: (v if np.isfinite(v) else None) for k, v in
-                  (("rmse", st["rmse"]), ("mae", st["mae"]), ("max", st["max"]), ("mean", st["mean"]))}
-    return out
+    return {a: _json_stats(e[:, i]) for i, a in enumerate(axes)}
+
+
+def source_stats(cols: tuple, rows: slice | np.ndarray, after: np.ndarray | None = None,
+                 axes: range = range(6)) -> tuple[dict, dict | None]:
+    """({axis: {rmse, mae, max, mean}} over ``rows``, the same over those rows that are ``after``
+    (bool (m,), or None: no such dict)) of the errors of ``cols`` = (p, p_d, euler, euler_d),
+    for the axes ``AXES[i]``, i in ``axes``; one error column alive at a time."""
+    whole: dict = {}
+    later: dict | None = None if after is None else {}
+    for i in axes:
+        e = axis_error(i, *cols, rows=rows)
+        whole[AXES[i]] = _json_stats(e)
+        if later is not None:
+            later[AXES[i]] = _json_stats(e[after])
+    return whole, later
 
 
 def first_settling(t: ArrayLike, e_p: ArrayLike, band: float = BANDS[0], hold_s: float = SETTLE_HOLD_S) -> float:
@@ -122,7 +151,10 @@ def first_settling(t: ArrayLike, e_p: ArrayLike, band: float = BANDS[0], hold_s:
     ending before ``t + hold_s`` has not shown it settled then). NaN if it never settles.
     """
     t = np.asarray(t, dtype=float)
-    inside = np.all(np.abs(np.asarray(e_p, float).reshape(-1, 3)) <= band, axis=1)
+    e_p = np.asarray(e_p, float).reshape(-1, 3)
+    inside = np.abs(e_p[:, 0]) <= band          # axis by axis: no (n, 3) temporaries
+    for k in (1, 2):
+        inside &= np.abs(e_p[:, k]) <= band
     n = t.size
     idx = np.where(~inside, np.arange(n), n)
     next_out = np.minimum.accumulate(idx[::-1])[::-1]          # first outside sample at or after i
@@ -188,6 +220,22 @@ class FlightMetrics:
         return json.dumps(self.to_json())
 
 
+EFFORT_CHUNK = 16384    # rows of u per chunk of the effort's row sums (the values do not depend on it)
+
+
+def _effort(t: np.ndarray, u: np.ndarray) -> tuple[float, float]:
+    """(∫‖u‖² dt, Σ|Δu|) of commands ``u`` (n, k) at times ``t`` (n,) [s], the last step as long as
+    the one before; in bounded temporaries, each sum in the order numpy gives the whole array."""
+    dt = np.diff(t, append=t[-1] + (t[-1] - t[-2]))
+    sq = np.empty(len(u))
+    for lo in range(0, len(u), EFFORT_CHUNK):
+        c = u[lo:lo + EFFORT_CHUNK]
+        sq[lo:lo + EFFORT_CHUNK] = np.sum(c * c, axis=1)
+    sq *= dt
+    du = np.subtract(u[1:], u[:-1])           # = np.diff(u, axis=0)
+    return float(np.sum(sq)), float(np.sum(np.abs(du, out=du)))
+
+
 def compute_metrics(t: ArrayLike, p: ArrayLike, p_d: ArrayLike, euler: ArrayLike, euler_d: ArrayLike, *,
                     u: ArrayLike | None = None, saturated: ArrayLike | None = None,
                     d_hat: dict[str, ArrayLike] | None = None, d_true: dict[str, ArrayLike] | None = None,
@@ -215,7 +263,6 @@ def compute_metrics(t: ArrayLike, p: ArrayLike, p_d: ArrayLike, euler: ArrayLike
         Raise ``WindowNotCovered`` instead for a window the samples do not span.
     """
     t = np.asarray(t, dtype=float)
-    e = tracking_errors(p, p_d, euler, euler_d)
     win = (float(t[0]), float(t[-1])) if window is None else (float(window[0]), float(window[1]))
     sel = (t >= win[0]) & (t <= win[1])
     covered = True
@@ -226,16 +273,16 @@ def compute_metrics(t: ArrayLike, p: ArrayLike, p_d: ArrayLike, euler: ArrayLike
             if require_window:
                 raise
             covered = False      # reported as not covered (NaN stats), never a one-sample statistic
-    axes = {a: axis_stats(e[:, i]) for i, a in enumerate(AXES)}
-    waxes = {a: axis_stats(e[sel, i] if covered else ()) for i, a in enumerate(AXES)}
-    st = {a: settling_time(t, e[:, i], BANDS[i]) for i, a in enumerate(AXES)}
-    ov = {a: overshoot(e[:, i]) for i, a in enumerate(AXES)}
+    axes, waxes, st, ov = {}, {}, {}, {}
+    for i, a in enumerate(AXES):     # one error column at a time (bounded temporaries)
+        e = axis_error(i, p, p_d, euler, euler_d)
+        axes[a] = axis_stats(e)
+        waxes[a] = axis_stats(e[sel] if covered else ())
+        st[a] = settling_time(t, e, BANDS[i])
+        ov[a] = overshoot(e)
     effort = tv = pct = float("nan")
     if u is not None and t.size > 1:
-        U = np.asarray(u, dtype=float)
-        dt = np.diff(t, append=t[-1] + (t[-1] - t[-2]))
-        effort = float(np.sum(np.sum(U * U, axis=1) * dt))
-        tv = float(np.sum(np.abs(np.diff(U, axis=0))))
+        effort, tv = _effort(t, np.asarray(u, dtype=float))
     if saturated is not None:
         pct = float(100.0 * np.mean(np.asarray(saturated, dtype=bool)))
     hr: dict[str, float] = {}

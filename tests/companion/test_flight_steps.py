@@ -5,6 +5,7 @@ import pytest
 
 from companion.control_loop import Sample
 from companion.flight_metrics import series_from_samples
+from companion import flight_steps
 from companion.flight_steps import StepLog
 from companion.types import AttitudeCommand, Reference, State, WrenchCommand
 
@@ -27,10 +28,12 @@ def _samples(mode: str, n: int, seed: int = 7) -> list:
     return out
 
 
-@pytest.mark.parametrize("mode", ["actuator", "attitude"])
-def test_steplog_series_equals_series_from_samples(mode):
+@pytest.mark.parametrize("mode, grows", [("actuator", False), ("attitude", False), ("actuator", True)])
+def test_steplog_series_equals_series_from_samples(mode, grows, monkeypatch):
     smp = [s for s in _samples(mode, 20000) if mode == "attitude" or "euler_d" in s.internals]
-    log = StepLog(mode)
+    if grows:     # a flight longer than reserved: the rows double (100 → 25600), values kept
+        monkeypatch.setattr(flight_steps, "_MIN_BYTES", 0)
+    log = StepLog(mode, expected_steps=100)
     for s in smp:
         log.add(s, 1e-5)
     a, b = log.series(), series_from_samples(smp, mode)
@@ -40,10 +43,14 @@ def test_steplog_series_equals_series_from_samples(mode):
     assert len(log) == len(smp) and log.step_times().shape == (len(smp),)
 
 
-def test_steplog_costs_under_200_bytes_a_step():
+def test_steplog_costs_under_200_bytes_a_step_and_its_series_are_views():
     log = StepLog("actuator")
     for s in _samples("actuator", 9000):
         if "euler_d" in s.internals:
             log.add(s, 0.0)
-    held = sum(b.nbytes for b in log._blocks) + sum(b.nbytes for b in log._tus_blocks)
-    assert held / (len(log._blocks) * 8192) <= 200
+    assert log.nbytes / len(log) == log._a.strides[0] <= 200
+    assert log._a.nbytes >= flight_steps._MIN_BYTES        # big enough for glibc to mmap it
+    ser = log.series()
+    for f in ("t", "t_us", "p_d", "p_est", "euler_est", "euler_cmd", "euler_raw", "u"):
+        assert np.shares_memory(getattr(ser, f), log._a), f    # no second copy of the log
+    assert np.shares_memory(log.step_times(), log._a)

@@ -1,9 +1,9 @@
 """Post-flight metrics in bounded memory, value for value (issue 14: a 600 s flight under 300 MB).
 
-A 600 s flight at 500 Hz keeps 300k steps (~57 MB in ``StepLog``). The metrics used to copy them
-all once more (``series``) and interpolate truth for every step at once (~90 MB of temporaries):
-a 318.6 MB peak. Now ``series(release=True)`` frees the log as it copies it, and ``TruthSeries.at``
-works in chunks; the values are the same bit for bit.
+A 600 s flight at 500 Hz keeps 300k steps (55 MB in ``StepLog``). The metrics used to copy them
+all once more (``series``), interpolate truth for every step at once and hold (n, 6) error arrays:
+a 366.9 MB peak. Now ``series`` gives views into the log, ``TruthSeries.at`` works in chunks and
+the errors are computed one column at a time; the values are the same bit for bit.
 """
 
 from __future__ import annotations
@@ -38,7 +38,7 @@ def _truth(n_steps: int, seed: int = 3) -> TruthSeries:
                        q_dot=np.gradient(q, 0.02, axis=0))
 
 
-def _log(n_steps: int, seed: int = 5) -> StepLog:
+def _log(n_steps: int, seed: int = 5, phases: tuple[str, ...] = ("takeoff", "spiral", "land")) -> StepLog:
     rng = np.random.default_rng(seed)
     log = StepLog("actuator")
     for i in range(n_steps):
@@ -48,7 +48,7 @@ def _log(n_steps: int, seed: int = 5) -> StepLog:
         ref = Reference(t=t, p=rng.normal(size=3), v=np.zeros(3), a=np.zeros(3), yaw=0.0)
         smp = Sample(t, st, ref, WrenchCommand(thrust=1.0, torque=rng.normal(size=3)),
                      {"euler_d": rng.normal(size=3), "euler_d_filt": rng.normal(size=3)},
-                     ("takeoff", "spiral", "land")[i * 3 // n_steps])
+                     phases[i * len(phases) // n_steps])
         log.add(smp, 1e-4)
     return log
 
@@ -72,17 +72,19 @@ def test_released_series_is_the_series_and_empties_the_log():
     for f in ("t", "t_us", "phase", "p_d", "p_est", "euler_est", "euler_cmd", "euler_raw", "u"):
         x, y = getattr(a, f), getattr(b, f)
         assert x.dtype == y.dtype and np.array_equal(x, y), f
-    assert st.shape == (20_000,) and len(log) == 20_000 and log._blocks == []
+    assert st.shape == (20_000,) and len(log) == 20_000 and log._a.size == 0
 
 
-@pytest.fixture(scope="module")
-def long_flight():
-    return _log(N_STEPS), _truth(N_STEPS)
+@pytest.fixture(scope="module", params=["mission", "whole"])
+def long_flight(request):
+    """A mission (metrics over the spiral: masked rows) or one phase (metrics over every step)."""
+    phases = ("takeoff", "spiral", "land") if request.param == "mission" else ("fly",)
+    return request.param, _log(N_STEPS, phases=phases), _truth(N_STEPS)
 
 
 def test_post_flight_metrics_need_little_more_than_the_step_log(long_flight):
-    log, tr = long_flight
-    held = sum(b.nbytes for b in log._blocks) + sum(b.nbytes for b in log._tus_blocks)
+    kind, log, tr = long_flight
+    held = log.nbytes
     ref = summarize(log.series(), tr, (10.0, 30.0))             # the values to keep (the log stays)
     run = types.SimpleNamespace(payload=None, fly_wall=1.0, fly_sim=1.0, completed=True, t_fc=240.0)
     tracemalloc.start()
@@ -90,9 +92,12 @@ def test_post_flight_metrics_need_little_more_than_the_step_log(long_flight):
     res = build_result(("s", "c", "actuator"), run, log, (tr, None), (10.0, 30.0), {}, 1.0, None)
     peak = tracemalloc.get_traced_memory()[1] - base
     tracemalloc.stop()
-    # the log's bytes move into the series (the log is freed as it is copied); the truth, the phase
-    # names and the error columns come on top: 1.7 x the log's bytes. Before: 2.65 x (a second copy
-    # of the log, truth interpolated for every step at once)
-    assert peak <= 2.0 * held, (peak / 2**20, held / 2**20)
+    # the series are views into the log and the errors come one column at a time: the truth
+    # interpolated at every step, the phase names and column-sized temporaries come on top: 0.81 x
+    # the log's bytes on a mission, 0.70 x in one phase (an (n, 6) error array kept: 0.81 x).
+    # Before: 1.7 x (the log copied into the series, (n, 6) errors), 2.65 x before that (the log
+    # copied whole, truth interpolated for every step at once)
+    print(f"post-flight peak {peak / held:.3f} x the log's {held / 2**20:.1f} MB")
+    assert peak <= (0.85 if kind == "mission" else 0.75) * held, (peak / 2**20, held / 2**20)
     assert res.metrics == ref.metrics and res.extra["max_position_error_m"] == ref.extra["max_position_error_m"]
     assert {k: getattr(res, k) for k in ref.contract} == ref.contract
