@@ -270,6 +270,8 @@ def main(argv: list[str] | None = None) -> int:
         def _term(signum, frame):
             raise KeyboardInterrupt
         signal.signal(signal.SIGTERM, _term)   # SIGTERM ends the flight like Ctrl-C: files are finished
+        # and SIGINT always does, even when a script started us with SIGINT ignored (``cmd &`` in sh)
+        signal.signal(signal.SIGINT, signal.default_int_handler)
         return _fly(args)
     from companion.errors import CompanionError
     from mavlink_defs.recording.errors import RecordingError
