@@ -223,10 +223,14 @@ def _wait_stderr(p, text: str, timeout: float) -> str:
     return buf.decode(errors="replace")
 
 
-def test_sigint_mid_flight_leaves_a_finished_file(tmp_path):
+@pytest.mark.parametrize("inherited", ["default", "ignored"])
+def test_sigint_mid_flight_leaves_a_finished_file(tmp_path, inherited):
+    """Also when started with SIGINT ignored, as ``sh`` starts ``cmd &`` (Python would then ignore it)."""
     log = tmp_path / "int.mcap"
+    pre = (lambda: signal.signal(signal.SIGINT, signal.SIG_IGN)) if inherited == "ignored" else None
     p = subprocess.Popen([sys.executable, "-m", "companion", "fly", "--scenario", "paper",
-                          "--log", str(log), "--realtime"], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+                          "--log", str(log), "--realtime"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                         preexec_fn=pre)
     try:
         _wait_stderr(p, "|e_p|", 60)          # the progress line: flying in OFFBOARD
     finally:
