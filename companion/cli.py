@@ -117,6 +117,7 @@ def _fly(args) -> int:
     from companion.errors import CompanionError
     from companion.flight import FlightOptions, fly
     from mavlink_defs.config import ConfigError
+    from mavlink_defs.proc import Stopped
 
     log_path = None if args.log_path is None else ("" if args.log_path.lower() == "none" else args.log_path)
     key = None
@@ -146,9 +147,9 @@ def _fly(args) -> int:
     except OSError as e:        # --connect: refused, unreachable, no such device; files
         print(f"companion: {args.connect or 'fly'}: {e.strerror or e}", file=sys.stderr)
         return 1
-    except KeyboardInterrupt:
-        print("companion: interrupted", file=sys.stderr)
-        return 130
+    except Stopped as e:        # files are finished on the way out (``fly`` unwinds like on Ctrl-C)
+        print(f"companion: stopped by {e.name}", file=sys.stderr)
+        return e.exit_code
     _print_flight(res, sys.stderr if args.json_path == "-" else sys.stdout)
     if args.json_path:
         cliargs.write_json(args.json_path, res.to_json())
@@ -265,13 +266,10 @@ def main(argv: list[str] | None = None) -> int:
         return _become("harness.fuzz", argv[1:])
     args = build_parser().parse_args(argv)
     if args.command == "fly":
-        import signal
-
-        def _term(signum, frame):
-            raise KeyboardInterrupt
-        signal.signal(signal.SIGTERM, _term)   # SIGTERM ends the flight like Ctrl-C: files are finished
-        # and SIGINT always does, even when a script started us with SIGINT ignored (``cmd &`` in sh)
-        signal.signal(signal.SIGINT, signal.default_int_handler)
+        from mavlink_defs.proc import stop_on_signals
+        # SIGTERM ends the flight like Ctrl-C (files are finished), and SIGINT always does, even when
+        # a script started us with SIGINT ignored (``cmd &`` in sh); a second signal is ignored
+        stop_on_signals()
         return _fly(args)
     from companion.errors import CompanionError
     from mavlink_defs.recording.errors import RecordingError

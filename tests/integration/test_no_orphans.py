@@ -145,4 +145,4 @@ def test_sigtermed_soak_stops_both_sides_and_reports(tmp_path):
     out = (tmp_path / "stdout").read_text()
     assert out.startswith("soak: 60 s of sim time: completed=False"), out[:300]
     assert "stopped by SIGTERM: the companion and the SITL were stopped" in out, out
-    assert "companion exit 130" in out, out          # it was flying: its own SIGTERM handling, not a kill
+    assert "companion exit 143" in out, out          # it was flying: its own SIGTERM handling (128 + 15), not a kill

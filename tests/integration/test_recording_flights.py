@@ -223,20 +223,25 @@ def _wait_stderr(p, text: str, timeout: float) -> str:
     return buf.decode(errors="replace")
 
 
-@pytest.mark.parametrize("inherited", ["default", "ignored"])
-def test_sigint_mid_flight_leaves_a_finished_file(tmp_path, inherited):
-    """Also when started with SIGINT ignored, as ``sh`` starts ``cmd &`` (Python would then ignore it)."""
+@pytest.mark.parametrize(("sig", "inherited"), [(signal.SIGINT, "default"), (signal.SIGINT, "ignored"),
+                                                  (signal.SIGTERM, "default")])
+def test_sigint_mid_flight_leaves_a_finished_file(tmp_path, sig, inherited):
+    """Also when started with SIGINT ignored, as ``sh`` starts ``cmd &`` (Python would then ignore it);
+    SIGTERM ends it the same way. One line, exit code 128 + the signal's number."""
     log = tmp_path / "int.mcap"
     pre = (lambda: signal.signal(signal.SIGINT, signal.SIG_IGN)) if inherited == "ignored" else None
     p = subprocess.Popen([sys.executable, "-m", "companion", "fly", "--scenario", "paper",
-                          "--log", str(log), "--realtime"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                         preexec_fn=pre)
+                          "--log", str(log), "--realtime"], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, preexec_fn=pre)
     try:
         _wait_stderr(p, "|e_p|", 60)          # the progress line: flying in OFFBOARD
     finally:
-        p.send_signal(signal.SIGINT)
-        p.wait(timeout=60)
-    assert p.returncode != 0                  # interrupted, not completed
+        p.send_signal(sig)
+        _, err = p.communicate(timeout=60)
+    name = signal.Signals(sig).name
+    assert p.returncode == 128 + sig, (p.returncode, err[-500:])
+    assert err.decode().strip().splitlines()[-1] == f"companion: stopped by {name}", err[-500:]
+    assert b"Traceback" not in err, err[-800:]
     rep = validate(log)
     assert rep.messages > 100
     assert "/companion/sample" in topics(log) and "/sitl/truth" in topics(log)
