@@ -12,7 +12,6 @@ from mavlink_defs import cliargs
 
 __all__ = ["build_parser", "main"]
 
-_write_json_atomic = cliargs.write_json     # the old name (companion.fidelity imports it)
 
 
 def _add_fly(sub) -> None:

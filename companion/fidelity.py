@@ -29,11 +29,15 @@ from pathlib import Path
 import numpy as np
 
 from companion.errors import CompanionError
+from mavlink_defs import cliargs
 from mavlink_defs.timebase import s_from_ns
 
 __all__ = ["REFERENCE", "compare", "main", "side_metrics"]
 
 REFERENCE = Path(__file__).parent / "data" / "fidelity" / "px4_sih.mcap"
+REFERENCES = sorted(REFERENCE.parent.glob("px4_sih*.mcap"))   # the recorded PX4 flights (default PX4 side)
+SPREAD_KEYS = tuple(f"rmse.truth.{a}" for a in ("x", "y", "z", "xyz", "yaw")) + tuple(
+    f"steps.{a}.{k}" for a in ("roll", "pitch", "yaw") for k in ("rise_s", "overshoot", "latency_s")) + ("hover_thrust",)
 REPO = Path(__file__).resolve().parents[1]
 STEP_KEYS = ("rise_s", "overshoot", "settling_s", "latency_s")
 FLY_TIMEOUT_S = 600.0
@@ -227,7 +231,21 @@ def format_tables(res: dict) -> str:
                  f"{_fmt(r['hover_thrust']):>9s}")
     lines.append(f"  {'d(a_up)/d(thrust) m/s²':22s} {_fmt(p['thrust_gain']):>12s} {_fmt(s['thrust_gain']):>12s} "
                  f"{_fmt(r['thrust_gain']):>9s}")
-    return "\n".join(lines)
+    return "\n".join(lines + _spread_lines(res))
+
+
+def _spread_lines(res: dict) -> list[str]:
+    """Min–max over each side's flights, when a side flew more than once (the figures above are medians)."""
+    runs, sp = res.get("runs"), res.get("spread")
+    if not runs or not sp or (runs["peer"] == 1 and len(runs["sitl_seeds"]) == 1):
+        return []
+    lines = [f"spread over flights (min – max; above: medians of {runs['peer']} PX4 flight(s), "
+             f"{len(runs['sitl_seeds'])} SITL seed(s))"]
+    for key in SPREAD_KEYS:
+        u = "cm" if key.startswith("rmse") and not key.endswith("yaw") else ""
+        cells = [f"{_fmt(sp[side][key][0], u)} – {_fmt(sp[side][key][1], u)}" for side in ("peer", "sitl")]
+        lines.append(f"  {key:24s} {cells[0]:>22s} {cells[1]:>22s}")
+    return lines
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -238,10 +256,14 @@ def build_parser() -> argparse.ArgumentParser:
                     help="PX4 SITL binary for --peer px4 (default $PX4_SITL_BIN)")
     ap.add_argument("--scenario", default=None,
                     help="our side's scenario (default: px4_sih if bundled, else delivery)")
-    ap.add_argument("--reference", default=str(REFERENCE), metavar="MCAP", help="recorded PX4 side (default: the bundled reference)")
+    ap.add_argument("--reference", action="append", default=None, metavar="MCAP",
+                    help="a recorded PX4 flight; repeat for several (default: the bundled px4_sih*.mcap)")
     ap.add_argument("--save-reference", default=None, metavar="MCAP",
-                    help="with --peer px4: write the PX4 side as a new reference")
-    ap.add_argument("--seed", type=int, default=None, help="our SITL's seed (default: the scenario's)")
+                    help="with --peer px4: write each PX4 flight as a reference (MCAP, MCAP-2 …)")
+    ap.add_argument("--seed", type=cliargs.seed, default=None, help="our SITL's first seed (default: the scenario's)")
+    ap.add_argument("--seeds", type=cliargs.positive_int, default=1, metavar="N",
+                    help="flights per side: our SITL on N seeds, PX4 N times with --peer px4; "
+                         "figures are medians (default: %(default)s)")
     ap.add_argument("--json", dest="json_path", default=None, metavar="PATH",
                     help="write the comparison as JSON")
     ap.add_argument("--out", default=None, metavar="DIR", help="write PNG figures here")
@@ -258,28 +280,56 @@ def _default_scenario() -> str:
         return "delivery"
 
 
-def run(args) -> dict:
-    """Both sides, their figures and the comparison (see the module docstring)."""
+def _seeds(scenario: str, seed: int | None, n: int) -> list[int]:
+    """Our side's seeds: ``seed`` (default: the scenario's) and the next ``n - 1``."""
+    from mavlink_defs.scenario import load_scenario
+    base = load_scenario(scenario).run.seed if seed is None else seed
+    return [base + i for i in range(n)]
+
+
+def _peer_sides(args, scenario: str, work: Path) -> list[dict]:
+    """The PX4 side: ``--seeds`` live flights (each saved with ``--save-reference``), or the references."""
     from companion.fidelity_data import load_side, save_side
+    if args.peer != "px4":
+        return [load_side(r) for r in (args.reference or REFERENCES)]
+    if not args.px4_bin:
+        raise CompanionError("--peer px4 needs --px4-bin PATH (or $PX4_SITL_BIN)")
+    sides = []
+    for i in range(args.seeds):
+        sides.append(_px4_side(args.px4_bin, scenario, work / f"px4-{i}"))
+        if args.save_reference:
+            save_side(_numbered(Path(args.save_reference), i), sides[-1])
+    return sides
+
+
+def _numbered(path: Path, i: int) -> Path:
+    """``path`` for the first flight, ``stem-2.suffix`` … for the next."""
+    return path if i == 0 else path.with_name(f"{path.stem}-{i + 1}{path.suffix}")
+
+
+def run(args) -> dict:
+    """Both sides, their figures and the comparison (see the module docstring); with several
+    flights per side the figures are medians (``companion.fidelity_runs``)."""
+    from companion.fidelity_runs import median_metrics, spread
     scenario = args.scenario or _default_scenario()
+    seeds = _seeds(scenario, args.seed, args.seeds)
     with tempfile.TemporaryDirectory(prefix="fidelity-") as tmp:
         work = Path(tmp)
-        if args.peer == "px4":
-            if not args.px4_bin:
-                raise CompanionError("--peer px4 needs --px4-bin PATH (or $PX4_SITL_BIN)")
-            peer = _px4_side(args.px4_bin, scenario, work)
-            if args.save_reference:
-                save_side(args.save_reference, peer)
-        else:
-            peer = load_side(args.reference)
-        sitl = _sitl_side(scenario, args.seed, work)
-    metrics = {"peer": side_metrics(peer), "sitl": side_metrics(sitl)}
-    res = compare(metrics["peer"], metrics["sitl"])
+        peers = _peer_sides(args, scenario, work)
+        sitls = []
+        for s in seeds:
+            (work / f"sitl-{s}").mkdir()
+            sitls.append(_sitl_side(scenario, s, work / f"sitl-{s}"))
+    runs = {"peer": [side_metrics(p) for p in peers], "sitl": [side_metrics(s) for s in sitls]}
+    res = compare(median_metrics(runs["peer"]), median_metrics(runs["sitl"]))
     res["scenario"] = scenario
-    res["peer_source"] = "live" if args.peer else str(args.reference)
+    res["peer_source"] = "live" if args.peer else [str(r) for r in (args.reference or REFERENCES)]
+    res["runs"] = {"peer": len(peers), "sitl_seeds": seeds}
+    res["spread"] = {side: spread(v, SPREAD_KEYS) for side, v in runs.items()}
     if args.out:
         from companion.fidelity_plot import figures
-        res["figures"] = [str(f) for f in figures({"peer": peer, "sitl": sitl}, metrics, args.out)]
+        first = {"peer": runs["peer"][0], "sitl": runs["sitl"][0]}
+        res["figures"] = [str(f) for f in figures({"peer": peers[0], "sitl": sitls[0]}, first, args.out)]
     return res
 
 
@@ -295,11 +345,12 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:       # the peers were stopped on the way out (context managers, finally)
         print("companion fidelity: interrupted", file=sys.stderr)
         return 130
-    print(f"fidelity: {res['scenario']} on our SITL (lockstep) vs PX4 SIH ({res['peer_source']})")
+    src = res["peer_source"] if isinstance(res["peer_source"], str) else ", ".join(map(str, res["peer_source"]))
+    print(f"fidelity: {res['scenario']} on our SITL (lockstep, seeds {res['runs']['sitl_seeds']}) "
+          f"vs PX4 SIH ({res['runs']['peer']} flight(s): {src})")
     print(format_tables(res))
     for f in res.get("figures", []):
         print(f"figure: {f}")
     if args.json_path:
-        from companion.cli import _write_json_atomic
-        _write_json_atomic(args.json_path, res)
+        cliargs.write_json(args.json_path, res)
     return 0

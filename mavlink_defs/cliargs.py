@@ -65,6 +65,17 @@ def positive_float(s: str) -> float:
     return v
 
 
+def positive_int(s: str) -> int:
+    """An integer >= 1 (a count of runs or flights)."""
+    try:
+        v = int(s, 10)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"a count must be an integer, got {s!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"a count must be at least 1, got {s!r}")
+    return v
+
+
 def seed(s: str) -> int:
     """An RNG seed: an integer in [0, 2**32 - 1]."""
     try:

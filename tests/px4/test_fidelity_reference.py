@@ -35,13 +35,21 @@ def test_reference_is_small_and_has_both_flights_with_truth():
 
 
 def test_fidelity_against_the_recorded_reference(tmp_path):
-    # WHEN our SITL flies the mission and the probe, compared with the recorded PX4 side
+    # WHEN our SITL flies the mission and the probe on two seeds, against the recorded PX4 side
+    # given twice (two PX4 flights that happen to be the same)
     js, out = tmp_path / "fid.json", tmp_path / "figs"
-    r = _cli("--scenario", "delivery", "--json", str(js), "--out", str(out))
+    r = _cli("--scenario", "delivery", "--json", str(js), "--out", str(out), "--seeds", "2", "--seed", "7",
+             "--reference", str(REFERENCE), "--reference", str(REFERENCE))
     assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
     res = json.loads(js.read_text())
     # THEN the PX4 side is exactly the reference's figures, ours are measured, ratios are SITL / PX4
     assert res["peer"]["rmse"] == side_metrics(load_side(REFERENCE))["rmse"]
+    # and our side is the median of seeds 7 and 8, each inside its min–max, which the two seeds open
+    assert res["runs"] == {"peer": 2, "sitl_seeds": [7, 8]}
+    lo, hi = res["spread"]["sitl"]["rmse.truth.x"]
+    assert lo < hi and res["sitl"]["rmse"]["truth"]["x"] == pytest.approx((lo + hi) / 2)
+    assert res["spread"]["peer"]["rmse.truth.x"] == [res["peer"]["rmse"]["truth"]["x"]] * 2
+    assert "spread over flights (min – max" in r.stdout
     s, p, ratio = res["sitl"], res["peer"], res["ratio"]
     assert s["steps_source"] == "truth" and s["rmse"]["truth"]["x"] is not None
     for k in ("x", "y", "z", "roll_rise", "pitch_rise", "yaw_rise", "roll_latency", "hover_thrust", "thrust_gain"):
