@@ -296,6 +296,7 @@ def _peer_sides(args, scenario: str, work: Path) -> list[dict]:
         raise CompanionError("--peer px4 needs --px4-bin PATH (or $PX4_SITL_BIN)")
     sides = []
     for i in range(args.seeds):
+        (work / f"px4-{i}").mkdir()
         sides.append(_px4_side(args.px4_bin, scenario, work / f"px4-{i}"))
         if args.save_reference:
             save_side(_numbered(Path(args.save_reference), i), sides[-1])

@@ -32,3 +32,11 @@ def test_spread_is_min_and_max_per_key():
     runs = [_side(0.30, 0.40), _side(0.10, float("nan")), _side(0.20, None)]
     sp = spread(runs, ("rmse.truth.x", "steps.roll.rise_s", "rmse.truth.yaw"))
     assert sp == {"rmse.truth.x": [0.10, 0.30], "steps.roll.rise_s": [0.40, 0.40], "rmse.truth.yaw": [None, None]}
+
+
+def test_saved_references_are_numbered_after_the_first():
+    from pathlib import Path
+
+    from companion.fidelity import _numbered
+    assert [_numbered(Path("d/px4_sih.mcap"), i).as_posix() for i in range(3)] == [
+        "d/px4_sih.mcap", "d/px4_sih-2.mcap", "d/px4_sih-3.mcap"]
