@@ -35,7 +35,7 @@ from mavlink_defs.timebase import s_from_ns
 __all__ = ["REFERENCE", "compare", "main", "side_metrics"]
 
 REFERENCE = Path(__file__).parent / "data" / "fidelity" / "px4_sih.mcap"
-REFERENCES = sorted(REFERENCE.parent.glob("px4_sih*.mcap"))   # the recorded PX4 flights (default PX4 side)
+REFERENCES = [REFERENCE] + sorted(set(REFERENCE.parent.glob("px4_sih-*.mcap")))  # recorded PX4 flights (default PX4 side)
 SPREAD_KEYS = tuple(f"rmse.truth.{a}" for a in ("x", "y", "z", "xyz", "yaw")) + tuple(
     f"steps.{a}.{k}" for a in ("roll", "pitch", "yaw") for k in ("rise_s", "overshoot", "latency_s")) + ("hover_thrust",)
 REPO = Path(__file__).resolve().parents[1]

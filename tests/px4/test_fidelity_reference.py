@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from companion.fidelity import REFERENCE, side_metrics
+from companion.fidelity import REFERENCE, REFERENCES, side_metrics
 from companion.fidelity_data import load_side
 
 pytestmark = pytest.mark.integration
@@ -23,9 +23,11 @@ def _cli(*args, timeout=900):
                           timeout=timeout, env=dict(os.environ, PYTHONPATH=str(REPO)))
 
 
-def test_reference_is_small_and_has_both_flights_with_truth():
-    assert REFERENCE.stat().st_size < 3_000_000
-    ref = load_side(REFERENCE)
+@pytest.mark.parametrize("path", REFERENCES, ids=lambda p: p.name)
+def test_reference_is_small_and_has_both_flights_with_truth(path):
+    assert REFERENCES[0] == REFERENCE and len(REFERENCES) >= 5      # the default PX4 side: five flights
+    assert path.stat().st_size < 3_000_000
+    ref = load_side(path)
     m = side_metrics(ref)
     assert ref["meta"]["peer"] == "PX4 SIH"
     assert m["steps_source"] == "truth"                     # HIL_STATE_QUATERNION was recorded
