@@ -32,7 +32,9 @@ def test_reference_is_small_and_has_both_flights_with_truth(path):
     assert ref["meta"]["peer"] == "PX4 SIH"
     assert m["steps_source"] == "truth"                     # HIL_STATE_QUATERNION was recorded
     assert all(m["rmse"]["truth"][a] is not None for a in ("x", "y", "z", "roll", "pitch", "yaw"))
-    assert all(m["steps"][a]["rise_s"] > 0 for a in ("roll", "pitch", "yaw"))
+    assert all(m["steps_estimate"][a]["rise_s"] > 0 for a in ("roll", "pitch", "yaw"))
+    # on truth a step may never reach 90 % (EKF2's tilt drift during it: px4_sih-5's roll step): None
+    assert all(m["steps"][a]["rise_s"] is None or m["steps"][a]["rise_s"] > 0 for a in ("roll", "pitch", "yaw"))
     assert 0.2 < m["hover_thrust"] < 0.8 and m["thrust_gain"] > 5.0
 
 
