@@ -55,6 +55,9 @@ def _add_fly(sub) -> None:
     p.add_argument("--foxglove", nargs="?", type=int, const=DEFAULT_PORT, default=None, metavar="PORT",
                    help=f"serve the flight live to Foxglove on ws://127.0.0.1:PORT ({DEFAULT_PORT} if no PORT; needs "
                         "the [live] extra; layout: companion/data/foxglove_layout.json)")
+    p.add_argument("--state-timeout", dest="state_timeout_s", type=cliargs.duration_s, default=None, metavar="S",
+                   help="wall s without a state (ODOMETRY) before the flight stops (default: 0.5; 1.0 in lockstep, "
+                        "the SITL's --lockstep-timeout)")
     p.add_argument("--gcs", default=None, metavar="URL",
                    help="forward the bundled SITL's GCS link to URL (e.g. udpout:127.0.0.1:14550) for QGC or MAVProxy")
 
@@ -134,7 +137,7 @@ def _fly(args) -> int:
                          duration=args.duration, connect=args.connect, lockstep=args.lockstep,
                          seed=args.seed, json_path=args.json_path, log_path=log_path,
                          progress=not args.quiet, gains=args.gains, resume=args.resume, keep_samples=False,
-                         gcs=args.gcs, foxglove=args.foxglove)
+                         gcs=args.gcs, foxglove=args.foxglove, state_timeout_s=args.state_timeout_s)
     try:
         if args.foxglove is not None:
             from mavlink_defs.recording.live import require_foxglove

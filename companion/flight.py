@@ -77,6 +77,7 @@ class FlightOptions:
     keep_samples: bool = True            # keep every step's Sample in ``result.samples`` (grows with the flight)
     gcs: str | None = None               # the bundled SITL's GCS link (QGC, MAVProxy); None: none
     foxglove: int | None = None          # serve the flight live to Foxglove on this port (companion.live)
+    state_timeout_s: float | None = None  # wall s without a state before the flight stops (None: 0.5, lockstep 1.0)
 
 
 def default_log_path(scenario: str, controller: str, logs_dir: str | Path = "logs") -> Path:
@@ -224,7 +225,7 @@ def fly(opts: FlightOptions) -> FlightResult:
                         land_timeout_s=LAND_TIMEOUT_S, resume=opts.resume)
         # with --connect, --lockstep / --realtime say how the autopilot's clock runs (the state watchdog's limit)
         run = FlightRun(links.client, loop, seq, recording, steps, sitl=links.sitl, lockstep=links.lockstep,
-                        progress=opts.progress, samples=samples)
+                        progress=opts.progress, samples=samples, state_timeout_s=opts.state_timeout_s)
         _fly_links(opts, links, run)
         flown = True
     finally:

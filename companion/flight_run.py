@@ -8,7 +8,7 @@ answered.
 
 Watchdogs (every wait is bounded):
 
-- the state stream: no state for ``state_timeout_s`` of wall time (0.5 s; in lockstep the SITL's
+- the state stream: no state for ``state_timeout_s`` of wall time (``--state-timeout``; default 0.5 s; in lockstep the SITL's
   lockstep timeout, 1 s) aborts the flight; the lockstep exchange itself is the link's liveness.
   While the SITL we started is runnable (a loaded machine starves it of CPU) the limit stretches,
   up to ``STARVED_MAX_S``;
@@ -47,12 +47,13 @@ class FlightRun:
     """One flight's loop over ``client`` (a ``MavlinkClient``) after the autopilot answered."""
 
     def __init__(self, client, loop, seq: Sequencer, recording, steps, *, sitl=None, lockstep: bool = True,
-                 progress: bool = True, samples: list | None = None) -> None:
+                 progress: bool = True, samples: list | None = None, state_timeout_s: float | None = None) -> None:
         self.client, self.loop, self.seq, self.rec, self.steps = client, loop, seq, recording, steps
         self.sitl = sitl
         self.progress = progress
         self.samples = samples            # every Sample, when the caller asked to keep them
-        self.state_timeout_s = LOCKSTEP_STATE_TIMEOUT_S if lockstep else STATE_TIMEOUT_S
+        default = LOCKSTEP_STATE_TIMEOUT_S if lockstep else STATE_TIMEOUT_S
+        self.state_timeout_s = default if state_timeout_s is None else state_timeout_s
         self.last_state_us = -1
         self.last_state_wall: float | None = None
         self.t_fc = 0.0

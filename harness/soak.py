@@ -57,7 +57,11 @@ OVERSIZE_BYTES = 65_000         # bytes  one oversize datagram (near the UDP max
 FLOOD_POOL = 4096               # pre-generated random datagrams the flooder cycles through
 FLOOD_MAX_LEN = 280             # bytes  longest random datagram (one maximal MAVLink 2 frame)
 GCS_IDS = (255, 190)            # sysid, compid of the hostile ground station (QGC's)
-LOCKSTEP_TIMEOUT_S = 1.0        # wall s the SITL waits for an answer before free-running (its default)
+# wall s the SITL waits for an answer before free-running, and the companion for a state before it
+# stops (``--state-timeout``): this process is the link, and on a loaded 2-core machine its own loop
+# stalled up to 1.07 s (an 1800 s soak at load 10 stopped at t = 654 s on "no state for 1.03 s");
+# the soak tests hostile traffic, not its relay's scheduling, so both allow 2.5 s (stalls are reported)
+LOCKSTEP_TIMEOUT_S = 2.5
 STALL_S = 0.1                   # wall s: a relay loop turn longer than this is a stall (a starved process)
 LOCKSTEP_RESEND_S = 0.01        # wall s after which the SITL sends an unanswered state again (the relay loses)
 
@@ -215,7 +219,7 @@ def _start(scenario: str, sim_s: float, seed: int, relay_port: int, companion_po
     errs = (tempfile.TemporaryFile(), tempfile.TemporaryFile())  # noqa: SIM115  closed with the processes
     comp = subprocess.Popen([sys.executable, "-m", "companion", "fly", "--scenario", scenario, "--duration",
                              repr(sim_s), "--seed", str(seed), "--connect", f"udpin:127.0.0.1:{companion_port}",
-                             "--log", "none", "--json", jpath, "--quiet"],
+                             "--log", "none", "--json", jpath, "--quiet", "--state-timeout", f"{LOCKSTEP_TIMEOUT_S:g}"],
                             stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=errs[0],
                             preexec_fn=preexec_die_with_parent())
     sitl = subprocess.Popen([sys.executable, "-m", "sitl", "--scenario", scenario, "--seed", str(seed),
