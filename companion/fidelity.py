@@ -42,13 +42,17 @@ REPO = Path(__file__).resolve().parents[1]
 STEP_KEYS = ("rise_s", "overshoot", "settling_s", "latency_s")
 FLY_TIMEOUT_S = 600.0
 SITL_START_TIMEOUT_S = 300.0    # s of wall time for the bundled SITL's first heartbeat
+# wall s the companion waits for a state from our lockstep SITL (``fly --state-timeout``): the SITL is
+# ours and waits for us (its lockstep timeout is 60 s), so a loaded machine that starves it for a
+# second (1.07 s seen at load 10) must not end the comparison; a dead SITL still ends it
+SITL_STATE_TIMEOUT_S = 10.0
 
 
 def _fly_cmd(scenario: str, log: Path, js: Path, connect: str, realtime: bool) -> list[str]:
     """``companion fly`` in attitude mode against ``connect`` (a lockstep SITL paces itself)."""
     cmd = [sys.executable, "-m", "companion", "fly", "--scenario", scenario, "--mode", "attitude",
-           "--log", str(log), "--json", str(js), "--quiet"]
-    return cmd + ["--connect", connect] + (["--realtime"] if realtime else [])
+           "--log", str(log), "--json", str(js), "--quiet", "--connect", connect]
+    return cmd + (["--realtime"] if realtime else ["--state-timeout", f"{SITL_STATE_TIMEOUT_S:g}"])
 
 
 def _run_fly(cmd: list[str], what: str) -> None:
