@@ -185,7 +185,7 @@ def test_replay_to_a_listener_keeps_order_and_timing(flight):
     assert [d for _, d in got] == [d for _, d in frames[:n_expected]], "frames out of order or changed"
     # GIVEN each frame's send time (kernel stamp) minus its recorded offset: its lateness plus the
     # replay's start. Load only ever delays a send, never advances it, and the replayer catches up
-    # on the recorded schedule, so the earliest frame of each 0.1 s window is on schedule (0.05 ms
+    # on the recorded schedule, so the earliest frame of each 0.1 s window is on schedule (0.02 ms
     # at load average 10 on 2 cores, where single frames are 16 ms late). THEN those window minima
     # agree within 5 ms (the bound) over the whole 1.5 s: a replay at 2x drifts 750 ms,
     # one sending everything at once 1.5 s, one that never catches up by its accumulated lag.
