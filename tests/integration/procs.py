@@ -2,6 +2,11 @@
 
 A process is named by (pid, start time) so that a pid the kernel reuses after the process died
 is not mistaken for it. A zombie counts as gone: it runs nothing and only waits to be reaped.
+
+Exit deadlines ("gone within 1 s of ...") are a process's own latency; on a loaded machine the
+wall clock also counts the time it sat runnable waiting for a CPU. ``wait_gone`` reports that
+run-queue wait (/proc/PID/schedstat, the kernel's per-thread accounting) beside the wall time,
+so a test can hold the process to its bound on the time it was not kept off the CPU.
 """
 
 from __future__ import annotations
@@ -24,6 +29,42 @@ def _stat(pid: int) -> list[str] | None:
         return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
     except (OSError, IndexError):
         return None
+
+
+def gone(pid: int) -> bool:
+    """``pid`` runs no more: no such process, or a zombie waiting to be reaped."""
+    f = _stat(pid)
+    return f is None or f[0] == "Z"
+
+
+def run_queue_wait_s(pid: int) -> float | None:
+    """Wall s the main thread of ``pid`` has spent runnable but waiting for a CPU, since it
+    started (second field of /proc/PID/schedstat, kept until a zombie is reaped); None if gone."""
+    try:
+        return int(Path(f"/proc/{pid}/schedstat").read_text().split()[1]) * 1e-9
+    except (OSError, IndexError, ValueError):
+        return None
+
+
+def wait_gone(pid: int, timeout_s: float, what: str) -> tuple[float, float]:
+    """Poll until ``pid`` is gone, at most ``timeout_s`` wall s (then SIGKILL it, so a failing
+    test leaves no orphan, and AssertionError naming ``what``).
+
+    Returns (wall s waited, s of it that ``pid``'s main thread waited for a CPU). The second is
+    read while the process still exists (a zombie keeps it: exact for a child not yet reaped; a
+    process someone else reaps was last read at most ``POLL_S`` before it vanished).
+    """
+    t0 = time.monotonic()
+    rq0 = rq = run_queue_wait_s(pid) or 0.0
+    while True:
+        rq = run_queue_wait_s(pid) or rq      # before the state: a zombie's value is final
+        if gone(pid):
+            return time.monotonic() - t0, rq - rq0
+        if time.monotonic() - t0 > timeout_s:
+            with contextlib.suppress(OSError):
+                os.kill(pid, signal.SIGKILL)
+            raise AssertionError(f"{what}: process {pid} still running {timeout_s:g} s later")
+        time.sleep(POLL_S)
 
 
 def descendants(pid: int) -> dict[int, str]:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import signal
 import subprocess
 import sys
@@ -13,6 +14,7 @@ from pathlib import Path
 import pytest
 
 from mavlink_defs.recording.reader import validate
+from tests.integration.procs import wait_gone
 from tests.integration.test_recording_flights import _wait_stderr
 
 pytestmark = pytest.mark.integration
@@ -44,9 +46,8 @@ def test_autopilot_killed_mid_flight_stops_the_companion_within_1s(tmp_path):
     try:
         _wait_stderr(comp, "|e_p|", 60)       # flying
         sitl.send_signal(signal.SIGKILL)
-        t_kill = time.monotonic()
-        rc = comp.wait(timeout=20)
-        took = time.monotonic() - t_kill
+        wall, starved = wait_gone(comp.pid, 20.0, "the companion after its autopilot was killed")
+        rc = comp.wait()
         err = comp.stderr.read().decode()
     finally:
         for p in (comp, sitl):
@@ -54,10 +55,14 @@ def test_autopilot_killed_mid_flight_stops_the_companion_within_1s(tmp_path):
                 p.kill()
                 p.wait()
     assert rc != 0
-    assert "state stream stopped" in err, err[-500:]
-    # 0.5 s without a state (real time), then the recording is finished and the process exits:
-    # 0.84 s measured at load average 8 on 2 cores, 2.3 s at 17
-    assert took < 0.5 + 2.0, took
+    # it stops (setpoints stopped) within 1 s of its last state, on its own clock: 0.5 s without a
+    # state (real time), then the error
+    gap = float(re.search(r"state stream stopped: no state for ([0-9.]+) s", err).group(1))
+    assert gap < 0.5 + 0.5, err[-500:]
+    # then the recording is finished and the process exits: 0.35-0.4 s of the companion's own time
+    # at load average 7-8 on 2 cores, where its waits for a CPU (excluded) added 0.2-1.7 s of wall
+    # time (2.3 s at load 17)
+    assert wall - starved < 0.5 + 1.0, (wall, starved)
     validate(log)                              # and its recording is finished
 
 

@@ -23,6 +23,7 @@ from mavlink_defs.mav import connect, mav
 from mavlink_defs.proc import free_udp_port
 from mavlink_defs.px4_modes import AutoSubMode, MainMode, modes_from_custom
 from mavlink_defs.recording.reader import validate
+from tests.integration.procs import gone, run_queue_wait_s, wait_gone
 from tests.integration.test_recording_flights import _wait_stderr
 
 pytestmark = pytest.mark.integration
@@ -161,8 +162,9 @@ def test_second_companion_on_the_same_port_fails_to_bind_with_one_line():
 
 def _gcs_takeover(tmp_path: Path, action: str, *companion_args: str):
     """A delivery flight; once the FC reports OFFBOARD, a GCS (255/190) switches to AUTO.LOITER or
-    force-disarms. Returns (companion, stderr, wall s from the FC's first heartbeat reporting the
-    loss (the GCS gets it in the same simulation step) to the companion's exit, JSON result or None)."""
+    force-disarms. Returns (companion, stderr, s from the FC's first heartbeat reporting the loss
+    (the GCS gets it in the same simulation step) to the companion's exit, less the time the
+    companion waited for a CPU meanwhile, JSON result or None)."""
     port, gport = free_udp_port(), free_udp_port()
     out = tmp_path / "r.json"
     gcs = connect(f"udpin:127.0.0.1:{gport}", source_system=255, source_component=190)
@@ -182,20 +184,18 @@ def _gcs_takeover(tmp_path: Path, action: str, *companion_args: str):
                                       MainMode.AUTO, AutoSubMode.LOITER, 0, 0, 0, 0)
         else:
             gcs.mav.command_long_send(1, 1, mav.MAV_CMD_COMPONENT_ARM_DISARM, 0, 0, 21196, 0, 0, 0, 0, 0)
-        t0 = None
-        while t0 is None and comp.poll() is None:
+        reported = False
+        while not reported and comp.poll() is None:
             assert time.monotonic() < deadline, "the FC never reported the takeover"
             hb = gcs.recv_match(type="HEARTBEAT", blocking=True, timeout=0.1)
             if hb is not None and hb.get_srcComponent() == 1 and not (
                     modes_from_custom(hb.custom_mode)[0] == MainMode.OFFBOARD
                     and hb.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED):
-                t0 = time.monotonic()
-        t0 = time.monotonic() if t0 is None else t0
-        try:
-            comp.wait(timeout=300)
-        except subprocess.TimeoutExpired:
-            raise AssertionError("the companion did not stop (or finish) within 300 s of the takeover") from None
-        took = time.monotonic() - t0
+                reported = True
+        # the companion's exit from here: wall time less its waits for a CPU (a loaded machine's)
+        wall, starved = wait_gone(comp.pid, 300.0, "the companion did not stop (or finish) after the takeover")
+        comp.wait()
+        took = wall - starved
         err = comp.stderr.read().decode()
     gcs.close()
     return comp, err, took, (json.loads(out.read_text()) if out.exists() else None)
@@ -232,14 +232,6 @@ def _child_sitl(comp, timeout: float = 60.0) -> int:
     raise AssertionError("the companion did not start a SITL")
 
 
-def _gone(pid: int) -> bool:
-    try:
-        st = Path(f"/proc/{pid}/stat").read_text()
-    except OSError:
-        return True
-    return st.rsplit(")", 1)[1].split()[0] == "Z"
-
-
 def _flying(tmp_path: Path, *args: str):
     env = dict(os.environ, TMPDIR=str(tmp_path))
     comp = _companion("--scenario", "delivery", "--log", "none", *args, env=env)
@@ -254,14 +246,14 @@ def test_state_stream_stopping_stops_the_companion(tmp_path):
         _wait_stderr(comp, "|e_p|", 120)
         pid = _child_sitl(comp)
         os.kill(pid, signal.SIGSTOP)
-        t0 = time.monotonic()
+        t0, rq0 = time.monotonic(), run_queue_wait_s(comp.pid)
         _wait_stderr(comp, "state stream stopped", 10)
-        took = time.monotonic() - t0
+        took = time.monotonic() - t0 - (run_queue_wait_s(comp.pid) - rq0)   # its waits for a CPU excluded
         rc = comp.wait(timeout=30)
     assert rc != 0
     # the lockstep timeout (1 s), then the SITL is stopped (its file finished) before the line is printed
     assert took < 1.0 + 1.0, took
-    assert _gone(pid)
+    assert gone(pid)
 
 
 def test_companion_killed_takes_its_sitl_with_it(tmp_path):
@@ -271,12 +263,7 @@ def test_companion_killed_takes_its_sitl_with_it(tmp_path):
         pid = _child_sitl(comp)
         comp.send_signal(signal.SIGKILL)
         comp.wait()
-    deadline = time.monotonic() + 15
-    while not _gone(pid):
-        if time.monotonic() > deadline:
-            os.kill(pid, signal.SIGKILL)
-            raise AssertionError("the SITL outlived its companion by 15 s")
-        time.sleep(0.05)
+    wait_gone(pid, 15.0, "the SITL outlived its companion")     # a bound on the orphan, not a deadline
     # the killed companion could not clean up; the next one sweeps its directory
     p = subprocess.run([sys.executable, "-m", "companion", "fly", "--scenario", "paper", "--duration", "0.2",
                         "--quiet", "--log", "none"], capture_output=True, text=True, timeout=300, env=env)

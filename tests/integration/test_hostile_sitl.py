@@ -18,6 +18,7 @@ from mavlink_defs.px4_modes import MainMode, modes_from_custom
 from mavlink_defs.recording.reader import read_metadata, summary_counts
 from sitl.link.endpoint import JUNK_SAMPLE_EVERY, JUNK_SAMPLE_FIRST
 from tests.integration.helpers import SitlProcess
+from tests.integration.procs import wait_gone
 from tests.integration.test_security import IGNORE_RATES, OFFBOARD, _rejections
 
 pytestmark = pytest.mark.integration
@@ -268,20 +269,14 @@ def test_full_disk_stops_the_recording_cleanly_and_the_sitl_flies_on(tmp_path, m
     assert n > 100
 
 
-def _gone(pid: int) -> bool:
-    try:
-        with open(f"/proc/{pid}/status") as f:
-            return any(ln.startswith("State:") and "Z" in ln for ln in f)
-    except FileNotFoundError:
-        return True
+EXIT_BOUND_S = 1.0     # s from the parent's death to the SITL's exit (issue 14), CPU waits excluded
 
 
-def _wait_gone(pid: int, timeout: float) -> float:
-    t0 = time.monotonic()
-    while not _gone(pid):
-        assert time.monotonic() - t0 < timeout, f"SITL {pid} still running {timeout} s after its parent died"
-        time.sleep(0.01)
-    return time.monotonic() - t0
+def _assert_exits_in_time(pid: int, after: str) -> None:
+    """The SITL ``pid`` is gone within EXIT_BOUND_S of now, not counting the time it waited for a
+    CPU (a loaded machine's, not the SITL's: the wall time itself is bounded at 30 s)."""
+    wall, starved = wait_gone(pid, 30.0, f"SITL after {after}")
+    assert wall - starved <= EXIT_BOUND_S, f"SITL took {wall:.2f} s after {after} ({starved:.2f} s waiting for a CPU)"
 
 
 def test_sitl_exits_within_1s_of_its_parent_pids_death_with_a_finished_recording(tmp_path):
@@ -292,7 +287,7 @@ def test_sitl_exits_within_1s_of_its_parent_pids_death_with_a_finished_recording
         sp.wait_type("HEARTBEAT", 5.0)
         keeper.kill()
         keeper.wait()                 # reaped: the pid is gone, as when a parent dies
-        assert _wait_gone(sp.proc.pid, 1.0) <= 1.0
+        _assert_exits_in_time(sp.proc.pid, "its --parent-pid died")   # a zombie until sp.proc.wait
         assert sp.proc.wait(5) == 0
     finally:
         keeper.kill()
@@ -316,7 +311,7 @@ def test_sitl_dies_with_a_killed_direct_parent():
         assert client.sitl is not None, "the SITL never started"
         os.kill(mid.pid, signal.SIGKILL)        # no chance to clean up: PR_SET_PDEATHSIG / the pid check
         mid.wait()
-        _wait_gone(pid, 1.0)
+        _assert_exits_in_time(pid, "its direct parent was SIGKILLed")
     finally:
         mid.kill()
         client.close()
