@@ -31,7 +31,6 @@ import json
 import math
 import os
 import struct
-import subprocess
 import sys
 import tempfile
 import time
@@ -39,6 +38,8 @@ from collections import Counter
 
 import numpy as np
 
+from harness.pair import start_pair
+from harness.sched import run_queue_wait_s
 from mavlink_defs.impair import ImpairSpec, Proxy
 from mavlink_defs.mav import mav
 
@@ -171,7 +172,7 @@ def _offboard_heartbeat(data: bytes) -> bool | None:
     return (custom_mode >> 16) & 0xFF == 6
 
 
-from mavlink_defs.proc import Stopped, preexec_die_with_parent, stop_on_signals, stop_process  # noqa: E402
+from mavlink_defs.proc import Stopped, stop_on_signals, stop_process  # noqa: E402
 from mavlink_defs.proc import free_udp_port as _free_port  # noqa: E402
 
 
@@ -205,7 +206,7 @@ class _Injector:
         if not state["offboard"] or state["n"] >= self.frames or px.a_addr is None:
             return
         if state["t0"] is None:
-            state["t0"] = now
+            state["t0"], state["cpu_wait0"] = now, run_queue_wait_s()
         due = min(self.frames, int((now - state["t0"]) * self.rate) + 1) - state["n"]
         for _ in range(min(due, 200)):
             to = "sitl" if state["n"] % 2 == 0 else "companion"
@@ -215,22 +216,8 @@ class _Injector:
             self.sent[to][kind] += 1
             state["n"] += 1
         state["t_last"] = now
-
-
-def _launch(scenario: str, duration: float, seed: int, cport: int, relay_port: int, jpath: str,
-            comp_err, sitl_err) -> tuple[subprocess.Popen, subprocess.Popen]:
-    """Start the companion (listening on ``cport``) and the lockstep SITL (sending to the relay);
-    both die with this process, even a SIGKILLed one."""
-    comp = subprocess.Popen([sys.executable, "-m", "companion", "fly", "--scenario", scenario, "--duration",
-                             repr(duration), "--seed", str(seed), "--connect", f"udpin:127.0.0.1:{cport}",
-                             "--log", "none", "--json", jpath, "--quiet"],
-                            stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=comp_err,
-                            preexec_fn=preexec_die_with_parent())
-    sitl = subprocess.Popen([sys.executable, "-m", "sitl", "--scenario", scenario, "--seed", str(seed),
-                             "--link", f"udpout:127.0.0.1:{relay_port}", "--gcs", "none", "--lockstep", "-v"],
-                            stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=sitl_err,
-                            preexec_fn=preexec_die_with_parent())
-    return comp, sitl
+        if state["n"] >= self.frames:
+            state["cpu_wait1"] = run_queue_wait_s()
 
 
 def _relay_until_done(comp, sitl, proxy: Proxy, inj: _Injector, timeout_s: float, sitl_err) -> None:
@@ -257,13 +244,15 @@ def run_flight(scenario: str, duration: float, seed: int, *, frames: int = 0, ra
     """One lockstep flight through a relay; with ``frames`` > 0, fuzz both inputs while in OFFBOARD.
 
     Returns {"companion": result JSON, "sitl_rejected": {...}, "sent": {kind: n} per target,
-    "fuzz_wall_s", "flight_ended_first"}; raises RuntimeError if a process failed.
+    "fuzz_wall_s", "fuzz_cpu_wait_s" (of that wall time, s the relay's thread waited for a CPU:
+    a loaded machine's share), "flight_ended_first"}; raises RuntimeError if a process failed.
     """
     cport = _free_port()
     proxy = Proxy(("127.0.0.1", 0), ("127.0.0.1", cport), ImpairSpec())
     jpath = os.path.join(tempfile.mkdtemp(prefix="fuzz-"), "result.json")
     comp_err, sitl_err = tempfile.TemporaryFile(), tempfile.TemporaryFile()
-    comp, sitl = _launch(scenario, duration, seed, cport, proxy.listen_addr[1], jpath, comp_err, sitl_err)
+    comp, sitl = start_pair(scenario, duration, seed, companion_port=cport, relay_port=proxy.listen_addr[1],
+                            json_path=jpath, errs=(comp_err, sitl_err))
     inj = _Injector(frames, rate, fuzz_seed)
     proxy.on_a = inj.on_a
     if frames > 0:
@@ -283,9 +272,11 @@ def run_flight(scenario: str, duration: float, seed: int, *, frames: int = 0, ra
         res = json.load(f)
     state = inj.state
     fuzz_wall = (state.get("t_last", 0.0) - state["t0"]) if state["t0"] is not None else 0.0
+    w0, w1 = state.get("cpu_wait0"), state.get("cpu_wait1")
     return {"companion": res, "sitl_rejected": sitl_rej, "sitl_exit": sitl.returncode,
             "sent": {k: dict(v) for k, v in inj.sent.items()}, "frames_sent": state["n"],
-            "fuzz_wall_s": fuzz_wall, "offboard_seen": state["seen_offboard"],
+            "fuzz_wall_s": fuzz_wall, "fuzz_cpu_wait_s": w1 - w0 if w0 is not None and w1 is not None else 0.0,
+            "offboard_seen": state["seen_offboard"],
             "offboard_at_end": state["offboard"], "proxy": dict(proxy.counts),
             "reject_reports": state.get("reports", 0),
             "lockstep_timeouts": sum(1 for ln in serr.splitlines() if "free-running" in ln)}
@@ -336,7 +327,7 @@ def _main(argv: list[str] | None) -> int:
     diff = accuracy_difference(ref["companion"], fz["companion"])
     comp_rej = fz["companion"].get("rejected", {})
     out = {"frames_sent": fz["frames_sent"], "frames_requested": args.frames, "fuzz_wall_s": fz["fuzz_wall_s"],
-           "rate_achieved": fz["frames_sent"] / max(fz["fuzz_wall_s"], 1e-9), "sent": fz["sent"],
+           "fuzz_cpu_wait_s": fz["fuzz_cpu_wait_s"], "rate_achieved": fz["frames_sent"] / max(fz["fuzz_wall_s"], 1e-9), "sent": fz["sent"],
            "sitl_rejected": fz["sitl_rejected"], "companion_rejected": comp_rej,
            "completed": fz["companion"]["completed"], "reference_completed": ref["companion"]["completed"],
            "accuracy_max_difference": diff, "metrics": fz["companion"]["metrics"],

@@ -43,9 +43,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from harness.pair import start_pair
 from mavlink_defs.impair import ImpairSpec, Proxy
 from mavlink_defs.mav import mav
-from mavlink_defs.proc import Stopped, free_udp_port, preexec_die_with_parent, stop_on_signals, stop_process
+from mavlink_defs.proc import Stopped, free_udp_port, stop_on_signals, stop_process
 from mavlink_defs.timebase import S_PER_US, US_PER_S, us_from_s
 
 _TIMEOUT_T = re.compile(r"no setpoint for t=(\d+) us")
@@ -209,21 +210,14 @@ def _read_peaks(rss: dict, kdrops: dict, pids: dict, socks: dict) -> None:
 
 
 def _start(scenario: str, sim_s: float, seed: int, relay_port: int, companion_port: int, gcs_port: int, tmp: str):
-    """Start the companion (listening on ``companion_port``) and the lockstep SITL (sending to the
-    relay); both die with this process, even a SIGKILLed one (``preexec_die_with_parent``)."""
+    """Start the pair (``harness.pair``), the SITL with the soak's GCS link and lockstep re-sends;
+    returns (companion, SITL, their stderr files, result JSON path)."""
     jpath = os.path.join(tmp, "result.json")
     errs = (tempfile.TemporaryFile(), tempfile.TemporaryFile())  # noqa: SIM115  closed with the processes
-    comp = subprocess.Popen([sys.executable, "-m", "companion", "fly", "--scenario", scenario, "--duration",
-                             repr(sim_s), "--seed", str(seed), "--connect", f"udpin:127.0.0.1:{companion_port}",
-                             "--log", "none", "--json", jpath, "--quiet"],
-                            stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=errs[0],
-                            preexec_fn=preexec_die_with_parent())
-    sitl = subprocess.Popen([sys.executable, "-m", "sitl", "--scenario", scenario, "--seed", str(seed),
-                             "--link", f"udpout:127.0.0.1:{relay_port}", "--gcs", f"udpout:127.0.0.1:{gcs_port}",
-                             "--lockstep", "--lockstep-timeout", f"{LOCKSTEP_TIMEOUT_S:g}",
-                             "--lockstep-resend", f"{LOCKSTEP_RESEND_S:g}", "--parent-pid", str(os.getpid()), "-v"],
-                            stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=errs[1],
-                            preexec_fn=preexec_die_with_parent())
+    comp, sitl = start_pair(scenario, sim_s, seed, companion_port=companion_port, relay_port=relay_port,
+                            json_path=jpath, errs=errs, gcs=f"udpout:127.0.0.1:{gcs_port}",
+                            sitl_args=("--lockstep-timeout", f"{LOCKSTEP_TIMEOUT_S:g}",
+                                       "--lockstep-resend", f"{LOCKSTEP_RESEND_S:g}"))
     return comp, sitl, errs, jpath
 
 

@@ -5,7 +5,7 @@ is not mistaken for it. A zombie counts as gone: it runs nothing and only waits 
 
 Exit deadlines ("gone within 1 s of ...") are a process's own latency; on a loaded machine the
 wall clock also counts the time it sat runnable waiting for a CPU. ``wait_gone`` reports that
-run-queue wait (/proc/PID/schedstat, the kernel's per-thread accounting) beside the wall time,
+run-queue wait (``harness.sched``: the kernel's per-thread accounting) beside the wall time,
 so a test can hold the process to its bound on the time it was not kept off the CPU.
 """
 
@@ -18,6 +18,8 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import TypeVar
+
+from harness.sched import run_queue_wait_s
 
 T = TypeVar("T")
 POLL_S = 0.02          # wall s between two looks at /proc
@@ -35,15 +37,6 @@ def gone(pid: int) -> bool:
     """``pid`` runs no more: no such process, or a zombie waiting to be reaped."""
     f = _stat(pid)
     return f is None or f[0] == "Z"
-
-
-def run_queue_wait_s(pid: int) -> float | None:
-    """Wall s the main thread of ``pid`` has spent runnable but waiting for a CPU, since it
-    started (second field of /proc/PID/schedstat, kept until a zombie is reaped); None if gone."""
-    try:
-        return int(Path(f"/proc/{pid}/schedstat").read_text().split()[1]) * 1e-9
-    except (OSError, IndexError, ValueError):
-        return None
 
 
 def wait_gone(pid: int, timeout_s: float, what: str) -> tuple[float, float]:

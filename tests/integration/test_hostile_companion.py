@@ -19,11 +19,12 @@ from pathlib import Path
 
 import pytest
 
+from harness.sched import run_queue_wait_s
 from mavlink_defs.mav import connect, mav
 from mavlink_defs.proc import free_udp_port
 from mavlink_defs.px4_modes import AutoSubMode, MainMode, modes_from_custom
 from mavlink_defs.recording.reader import validate
-from tests.integration.procs import gone, run_queue_wait_s, wait_gone
+from tests.integration.procs import gone, wait_gone
 from tests.integration.test_recording_flights import _wait_stderr
 
 pytestmark = pytest.mark.integration

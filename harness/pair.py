@@ -1,0 +1,56 @@
+"""Start a lockstep companion + SITL pair by their command lines, the SITL's link through a relay.
+
+``harness.soak`` and ``harness.fuzz`` both put a relay (``mavlink_defs.impair.Proxy``) between
+the two processes: the companion listens on a port the relay sends to, and the SITL sends its
+offboard link to the relay's listening port. Both processes die with the caller, even a
+SIGKILLed one (``preexec_die_with_parent``, and ``--parent-pid`` for the SITL).
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from collections.abc import Sequence
+from typing import IO
+
+from mavlink_defs.proc import preexec_die_with_parent
+
+__all__ = ["start_pair"]
+
+
+def start_pair(scenario: str, sim_s: float, seed: int, *, companion_port: int, relay_port: int, json_path: str,
+               errs: tuple[IO[bytes], IO[bytes]], gcs: str = "none",
+               sitl_args: Sequence[str] = ()) -> tuple[subprocess.Popen, subprocess.Popen]:
+    """Start ``companion fly`` and the lockstep ``sitl``; returns (companion, SITL).
+
+    Parameters
+    ----------
+    scenario, seed : str, int
+        Both sides fly this scenario with this seed.
+    sim_s : float
+        Flight length [s of FC time] (the companion's ``--duration``).
+    companion_port : int
+        Loopback UDP port the companion listens on (``udpin``): the relay's side towards it.
+    relay_port : int
+        Loopback UDP port the SITL sends its offboard link to (``udpout``).
+    json_path : str
+        Where the companion writes its result JSON (``--log none``, ``--quiet``).
+    errs : (file, file)
+        Binary files for the companion's and the SITL's stderr (the SITL runs with ``-v``).
+    gcs : str
+        The SITL's ``--gcs`` link, ``"none"`` or a connection string.
+    sitl_args : sequence of str
+        Further SITL options (lockstep time-out and re-send, …).
+    """
+    comp = subprocess.Popen([sys.executable, "-m", "companion", "fly", "--scenario", scenario, "--duration",
+                             repr(sim_s), "--seed", str(seed), "--connect", f"udpin:127.0.0.1:{companion_port}",
+                             "--log", "none", "--json", json_path, "--quiet"],
+                            stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=errs[0],
+                            preexec_fn=preexec_die_with_parent())
+    sitl = subprocess.Popen([sys.executable, "-m", "sitl", "--scenario", scenario, "--seed", str(seed),
+                             "--link", f"udpout:127.0.0.1:{relay_port}", "--gcs", gcs, "--lockstep", *sitl_args,
+                             "--parent-pid", str(os.getpid()), "-v"],
+                            stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=errs[1],
+                            preexec_fn=preexec_die_with_parent())
+    return comp, sitl
