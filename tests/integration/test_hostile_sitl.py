@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 from mcap.reader import make_reader
 
+from companion.flight_launch import SITL_START_TIMEOUT_S
 from mavlink_defs.mav import mav
 from mavlink_defs.px4_modes import MainMode, modes_from_custom
 from mavlink_defs.recording.reader import read_metadata, summary_counts
@@ -305,7 +306,7 @@ def test_sitl_dies_with_a_killed_direct_parent():
                            text=True)
     try:
         pid = int(mid.stdout.readline())
-        end = time.monotonic() + 30.0
+        end = time.monotonic() + SITL_START_TIMEOUT_S     # start-up: seconds under load, a bound only
         while client.sitl is None and time.monotonic() < end:
             client.recv(0.05)
         assert client.sitl is not None, "the SITL never started"

@@ -18,6 +18,7 @@ from pathlib import Path
 import jsonschema
 import pytest
 
+from harness.sched import run_queue_wait_s
 from mavlink_defs.recording.errors import RecordingError
 from mavlink_defs.mav import mav
 from mavlink_defs.recording.reader import (iter_messages, iter_raw, read_metadata, summary_counts,
@@ -176,8 +177,10 @@ def test_replay_to_a_listener_keeps_order_and_timing(flight):
     try:
         # the first frame waits for the replayer's start-up (imports, reading the file: seconds under load)
         got = [_recv_stamped(sock, 120.0)]
+        cpu_wait0 = run_queue_wait_s(p.pid)
         while len(got) < n_expected:
             got.append(_recv_stamped(sock, 5.0))
+        cpu_wait1 = run_queue_wait_s(p.pid)
     finally:
         p.terminate()
         p.wait(timeout=10)
@@ -189,6 +192,9 @@ def test_replay_to_a_listener_keeps_order_and_timing(flight):
     # at load average 10 on 2 cores, where single frames are 16 ms late). THEN those window minima
     # agree within 5 ms (the bound) over the whole 1.5 s: a replay at 2x drifts 750 ms,
     # one sending everything at once 1.5 s, one that never catches up by its accumulated lag.
+    # A whole window can still be late when the replayer waits that long for a CPU (37 ms seen
+    # beside six busy loops and two test workers): the bound allows the replayer's run-queue wait
+    # over the replay, which the kernel counts (a loaded machine's time, not the replayer's).
     late = [stamp - (t - t0) * 1e-9 for (stamp, _), (t, _) in zip(got, frames)]
     n_win = round(1.5 / REPLAY_WINDOW_S)
     windows = [math.inf] * n_win
@@ -196,7 +202,12 @@ def test_replay_to_a_listener_keeps_order_and_timing(flight):
         k = min(int((t - t0) * 1e-9 / REPLAY_WINDOW_S), n_win - 1)   # the frames at exactly 1.5 s: the last
         windows[k] = min(windows[k], x)
     envelope = [w - min(late) for w in windows]
-    assert max(envelope) < 0.005, str([round(e * 1e3, 2) for e in envelope])
+    starved = (cpu_wait1 - cpu_wait0) if cpu_wait0 is not None and cpu_wait1 is not None else 0.0
+    assert max(envelope) < 0.005 + starved, f"{[round(e * 1e3, 2) for e in envelope]} ms, {starved:.3f} s starved"
+    # and never faster than recorded, whatever the load (which only lengthens the span; 10 %: the
+    # first frame may be late by up to 150 ms): 2x and all-at-once fail this alone
+    span_rec = (frames[n_expected - 1][0] - t0) * 1e-9
+    assert got[-1][0] - got[0][0] > 0.9 * span_rec, (got[-1][0] - got[0][0], span_rec)
 
 
 def test_sigkill_then_recover_loses_at_most_the_last_second(tmp_path):
