@@ -55,6 +55,7 @@ def test_autopilot_killed_mid_flight_stops_the_companion_within_1s(tmp_path):
                 p.kill()
                 p.wait()
     assert rc != 0
+    assert "state stream stopped" in err, err[-500:]
     # it stops (setpoints stopped) within 1 s of its last state, on its own clock: 0.5 s without a
     # state (real time), then the error
     gap = float(re.search(r"state stream stopped: no state for ([0-9.]+) s", err).group(1))
