@@ -43,9 +43,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from harness.pair import start_pair
 from mavlink_defs.impair import ImpairSpec, Proxy
 from mavlink_defs.mav import mav
-from mavlink_defs.proc import Stopped, free_udp_port, preexec_die_with_parent, stop_on_signals, stop_process
+from mavlink_defs.proc import Stopped, free_udp_port, stop_on_signals, stop_process
 from mavlink_defs.timebase import S_PER_US, US_PER_S, us_from_s
 
 _TIMEOUT_T = re.compile(r"no setpoint for t=(\d+) us")
@@ -57,11 +58,6 @@ OVERSIZE_BYTES = 65_000         # bytes  one oversize datagram (near the UDP max
 FLOOD_POOL = 4096               # pre-generated random datagrams the flooder cycles through
 FLOOD_MAX_LEN = 280             # bytes  longest random datagram (one maximal MAVLink 2 frame)
 GCS_IDS = (255, 190)            # sysid, compid of the hostile ground station (QGC's)
-# wall s the SITL waits for an answer before free-running, and the companion for a state before it
-# stops (``--state-timeout``): this process is the link, and on a loaded 2-core machine its own loop
-# stalled up to 1.07 s (an 1800 s soak at load 10 stopped at t = 654 s on "no state for 1.03 s");
-# the soak tests hostile traffic, not its relay's scheduling, so both allow 2.5 s (stalls are reported)
-LOCKSTEP_TIMEOUT_S = 2.5
 STALL_S = 0.1                   # wall s: a relay loop turn longer than this is a stall (a starved process)
 LOCKSTEP_RESEND_S = 0.01        # wall s after which the SITL sends an unanswered state again (the relay loses)
 
@@ -213,21 +209,13 @@ def _read_peaks(rss: dict, kdrops: dict, pids: dict, socks: dict) -> None:
 
 
 def _start(scenario: str, sim_s: float, seed: int, relay_port: int, companion_port: int, gcs_port: int, tmp: str):
-    """Start the companion (listening on ``companion_port``) and the lockstep SITL (sending to the
-    relay); both die with this process, even a SIGKILLed one (``preexec_die_with_parent``)."""
+    """Start the pair (``harness.pair``), the SITL with the soak's GCS link and lockstep re-sends;
+    returns (companion, SITL, their stderr files, result JSON path)."""
     jpath = os.path.join(tmp, "result.json")
     errs = (tempfile.TemporaryFile(), tempfile.TemporaryFile())  # noqa: SIM115  closed with the processes
-    comp = subprocess.Popen([sys.executable, "-m", "companion", "fly", "--scenario", scenario, "--duration",
-                             repr(sim_s), "--seed", str(seed), "--connect", f"udpin:127.0.0.1:{companion_port}",
-                             "--log", "none", "--json", jpath, "--quiet", "--state-timeout", f"{LOCKSTEP_TIMEOUT_S:g}"],
-                            stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=errs[0],
-                            preexec_fn=preexec_die_with_parent())
-    sitl = subprocess.Popen([sys.executable, "-m", "sitl", "--scenario", scenario, "--seed", str(seed),
-                             "--link", f"udpout:127.0.0.1:{relay_port}", "--gcs", f"udpout:127.0.0.1:{gcs_port}",
-                             "--lockstep", "--lockstep-timeout", f"{LOCKSTEP_TIMEOUT_S:g}",
-                             "--lockstep-resend", f"{LOCKSTEP_RESEND_S:g}", "--parent-pid", str(os.getpid()), "-v"],
-                            stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=errs[1],
-                            preexec_fn=preexec_die_with_parent())
+    comp, sitl = start_pair(scenario, sim_s, seed, companion_port=companion_port, relay_port=relay_port,
+                            json_path=jpath, errs=errs, gcs=f"udpout:127.0.0.1:{gcs_port}",
+                            sitl_args=("--lockstep-resend", f"{LOCKSTEP_RESEND_S:g}"))
     return comp, sitl, errs, jpath
 
 
