@@ -13,6 +13,7 @@ Shape of the table (every key but ``physics_rate_hz`` has a default; see the dat
                                   # model ("white" | "ekf2_sih"), imu_*, gps_*, ekf_* (sitl/ekf_output.py)
     [sitl.ground_contact]         # friction
     [sitl.fc]                     # PX4 parameter overrides {name: value}, read by the FC
+    [sitl.fc_timing]              # rate_sp_handoff, setpoint_delay_s: PX4 timings the FC can model
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ from typing import Any
 from mavlink_defs.config import ConfigError, field, from_mapping
 
 __all__ = [
-    "SitlConfig", "Initial", "Uncertainty", "Disturbance", "Wind", "Sensors", "GroundContact",
+    "SitlConfig", "Initial", "Uncertainty", "Disturbance", "Wind", "Sensors", "GroundContact", "FcTiming",
     "load_sitl_config", "sitl_config_from_mapping",
 ]
 
@@ -105,6 +106,16 @@ class GroundContact:
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
+class FcTiming:
+    """When the FC's loops see their inputs (``sitl.fc.FlightController``; PX4 sources there).
+
+    Off by default: the published Monte Carlo, tables and acceptance bounds were flown without them.
+    """
+    rate_sp_handoff: bool = False   # rate loop on the previous attitude cycle's rate/thrust setpoint (PX4)
+    setpoint_delay_s: float = field(0.0, range=(0.0, 0.5))   # s, offboard setpoint takes effect this long after arrival
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
 class Events:
     """Scenario events (issue 6): one motor's thrust to zero at a set sim time."""
     motor_failure_s: float = field(-1.0, range=(-1.0, 1e5))   # s of sim time; negative: never
@@ -122,6 +133,7 @@ class SitlConfig:
     sensors: Sensors = field(default_factory=Sensors)
     ground_contact: GroundContact = field(default_factory=GroundContact)
     fc: dict[str, float] = field(default_factory=dict)        # PX4 parameter overrides for the FC
+    fc_timing: FcTiming = field(default_factory=FcTiming)
     events: Events = field(default_factory=Events)
 
 

@@ -90,8 +90,10 @@ class Runner:
         self.veh = SimVehicle(scenario, self.cfg, rng=np.random.default_rng(opts.seed))
         overrides = dict(scenario.sitl.get("fc", {}) or {})
         from sitl.link.messages import HOME_ALT_M
+        timing = self.cfg.fc_timing
         self.fc = FlightController(scenario.vehicle, overrides, initially_armed=self.cfg.initial.armed,
-                                   origin_alt_amsl=HOME_ALT_M)
+                                   origin_alt_amsl=HOME_ALT_M, rate_sp_handoff=timing.rate_sp_handoff,
+                                   setpoint_delay=timing.setpoint_delay_s)
         self.builder = Builder(self.veh, self.fc, scenario.vehicle)
         self.handler = Handler(self.fc, self.builder)
         self.recorder = None

@@ -13,6 +13,12 @@ the attitude loop is decimated to ``ATTITUDE_LOOP_HZ`` and the position loop to
 PX4's VehicleAngularVelocity filters (``sitl.fc.filters``) and its yaw torque is low-passed at
 MC_YAW_TQ_CUTOFF (MulticopterRateControl).
 
+Two PX4 timings, both off by default (scenario ``[sitl.fc_timing]``, ``sitl.config.FcTiming``):
+``rate_sp_handoff`` runs the rate loop before the attitude loop of the same gyro sample, on the
+rate (and thrust) setpoint the attitude loop published one cycle earlier, as PX4's work queues do;
+``setpoint_delay`` makes each offboard setpoint take effect that many s after it arrives (the
+MAVLink hop of a real-time PX4; ``sitl.fc.setpoint_delay``).
+
 Pipeline (PX4 uORB topics as plain values): navigator / offboard setpoint → PositionControl
 (auto modes) → AttitudeControl → RateControl → wrench → ControlAllocator → motor commands.
 """
@@ -41,6 +47,7 @@ from sitl.fc.offboard import (ActuatorSetpoint, AttitudeSetpoint, OffboardWatchd
 from sitl.fc.params import ParamTable
 from sitl.fc.position_control import PositionControl
 from sitl.fc.rate_control import RateControl
+from sitl.fc.setpoint_delay import SetpointDelay
 
 __all__ = ["FlightController", "POSITION_LOOP_HZ", "ATTITUDE_LOOP_HZ", "VELOCITY_DERIVATIVE_CUTOFF_HZ"]
 
@@ -86,10 +93,26 @@ class FlightController:
     origin_alt_amsl : float
         Altitude AMSL [m] of the NED origin; MAV_CMD_NAV_TAKEOFF's param7 is read against it.
         Use the same value as GLOBAL_POSITION_INT / HOME_POSITION.
+    rate_sp_handoff : bool
+        PX4's hand-off: on each gyro sample the rate loop runs first, on the rate and thrust
+        setpoint of the previous attitude-loop cycle, then the attitude loop publishes the next
+        (mc_rate_control on wq:rate_ctrl, mc_att_control on wq:nav_and_controllers after EKF2).
+        False: the attitude loop first, the rate loop on its fresh output.
+    setpoint_delay : float
+        Offboard setpoints take effect this long [s] of FC time after they arrive (0: at once).
+
+    Notes
+    -----
+    PX4 source for both (main 02e73e3b): ``MulticopterRateControl::Run`` (runs on
+    vehicle_angular_velocity, reads the latest vehicle_rates_setpoint incl. thrust_body),
+    ``MulticopterAttitudeControl::Run`` (runs on vehicle_attitude, which EKF2 publishes after
+    the same gyro sample, and publishes vehicle_rates_setpoint); ``Sih::lockstep_loop`` (one
+    sim-time tick per sensor sample: a setpoint arriving in a tick is used from the next).
     """
 
     def __init__(self, vehicle: Vehicle, overrides: Mapping[str, float] | None = None, *,
-                 initially_armed: bool = False, origin_alt_amsl: float = 0.0) -> None:
+                 initially_armed: bool = False, origin_alt_amsl: float = 0.0,
+                 rate_sp_handoff: bool = False, setpoint_delay: float = 0.0) -> None:
         self.vehicle = vehicle
         self.params = ParamTable.for_vehicle(vehicle, overrides)
         self._wd = OffboardWatchdog(self.params["COM_OF_LOSS_T"])
@@ -126,6 +149,9 @@ class FlightController:
         self._att_acc = math.inf
         self._pos_period = 1.0 / POSITION_LOOP_HZ
         self._att_period = 1.0 / ATTITUDE_LOOP_HZ
+        self._handoff = bool(rate_sp_handoff)
+        self._delay: SetpointDelay[ActuatorSetpoint | AttitudeSetpoint | PositionSetpoint] | None = (
+            SetpointDelay(setpoint_delay) if setpoint_delay > 0.0 else None)
 
     # ------------------------------------------------------------------ parameters → loops
     def _apply_params(self) -> None:
@@ -175,34 +201,48 @@ class FlightController:
 
     def on_actuator_setpoint(self, t: float, controls: Sequence[float]) -> bool:
         """SET_ACTUATOR_CONTROL_TARGET group 0; False (no state change) when invalid."""
-        sp = parse_actuator_setpoint(t, controls)
+        sp = parse_actuator_setpoint(self._effect_time(t), controls)
         if sp is None:
             return False
-        self._sp = sp
-        self._wd.on_setpoint(float(t))
+        self._receive(t, sp)
         return True
 
     def on_attitude_setpoint(self, t: float, type_mask: int, q: Sequence[float],
                              body_rates_frd: Sequence[float], thrust: float) -> bool:
         """SET_ATTITUDE_TARGET (PX4 type_mask rules); False (no state change) when invalid."""
-        sp = parse_attitude_setpoint(t, type_mask, q, body_rates_frd, thrust)
+        sp = parse_attitude_setpoint(self._effect_time(t), type_mask, q, body_rates_frd, thrust)
         if sp is None:
             return False
-        self._sp = sp
-        if sp.thrust is not None:
-            self._att_thrust = sp.thrust
-        self._wd.on_setpoint(float(t))
+        self._receive(t, sp)
         return True
 
     def on_position_setpoint(self, t: float, frame: int, type_mask: int, pos: Sequence[float],
                              vel: Sequence[float], acc: Sequence[float], yaw: float, yaw_rate: float) -> bool:
         """SET_POSITION_TARGET_LOCAL_NED (PX4 type_mask rules, NED); False (no state change) when invalid."""
-        sp = parse_position_setpoint(t, frame, type_mask, pos, vel, acc, yaw, yaw_rate, self._view.yaw)
+        sp = parse_position_setpoint(self._effect_time(t), frame, type_mask, pos, vel, acc, yaw, yaw_rate,
+                                     self._view.yaw)
         if sp is None:
             return False
-        self._sp = sp
-        self._wd.on_setpoint(float(t))
+        self._receive(t, sp)
         return True
+
+    def _effect_time(self, t: float) -> float:
+        """FC time [s] at which a setpoint arriving at ``t`` [s] takes effect."""
+        return t if self._delay is None else self._delay.effect_time(t)
+
+    def _receive(self, t: float, sp: ActuatorSetpoint | AttitudeSetpoint | PositionSetpoint) -> None:
+        """A valid setpoint arrived at ``t`` [s]: in effect now, or queued for ``setpoint_delay``."""
+        if self._delay is None:
+            self._accept(sp)
+        else:
+            self._delay.push(t, sp)
+
+    def _accept(self, sp: ActuatorSetpoint | AttitudeSetpoint | PositionSetpoint) -> None:
+        """The setpoint takes effect (at ``sp.t``): the loops use it, the watchdog counts it."""
+        self._sp = sp
+        if isinstance(sp, AttitudeSetpoint) and sp.thrust is not None:
+            self._att_thrust = sp.thrust
+        self._wd.on_setpoint(sp.t)
 
     def set_battery(self, voltage_per_cell: float, remaining: float) -> None:
         """Battery report: voltage per cell [V], remaining charge [0, 1] (negative: unknown).
@@ -223,6 +263,9 @@ class FlightController:
         ``est`` has ``p_ned``, ``v_ned`` (3,), ``q`` (4,) FRD→NED, ``omega_frd`` (3,), ``on_ground``.
         Returns the normalised wrench (4,): torque FRD −1..1, thrust 0..1; zeros when disarmed.
         """
+        if self._delay is not None:
+            for sp in self._delay.due(t):
+                self._accept(sp)
         p = _f(est.p_ned, 3)
         v = _f(est.v_ned, 3)
         q = _f(est.q, 4)
@@ -306,22 +349,15 @@ class FlightController:
                 return self._offboard_position(sp, dt, p, v, q, w, landed)
             thrust = self._att_thrust if not math.isnan(self._att_thrust) else self.params["MPC_THR_HOVER"]
             if sp.q is not None:
-                self._att_acc += dt
-                if self._att_acc >= self._att_period - 1e-9:
-                    self._att_acc = 0.0
-                    if sp.q != self._q_sp:
-                        self._att.set_attitude_setpoint(sp.q, 0.0)
-                        self._q_sp = sp.q
-                    r = self._att.update(q)
-                    lim = self._att.rate_limit
-                    g = sp.rates_given
-                    rs = sp.rates
-                    self._rate_sp = tuple(min(max(r[i] + (rs[i] if g[i] else 0.0), -lim[i]), lim[i])
-                                          for i in range(3))
-            else:
-                lim = self._att.rate_limit
-                self._rate_sp = tuple(min(max(sp.rates[i], -lim[i]), lim[i]) for i in range(3))
-                self._q_sp = tuple(q)
+                published = self._rate_sp, self._thrust_sp     # the previous attitude cycle's output
+                self._offboard_attitude(sp, q, dt)
+                self._thrust_sp = thrust
+                if self._handoff:
+                    return self._rate_step(w, dt, landed, published[1], published[0])
+                return self._rate_step(w, dt, landed, thrust)
+            lim = self._att.rate_limit
+            self._rate_sp = tuple(min(max(sp.rates[i], -lim[i]), lim[i]) for i in range(3))
+            self._q_sp = tuple(q)
             self._thrust_sp = thrust
             return self._rate_step(w, dt, landed, thrust)
         # AUTO modes
@@ -331,6 +367,21 @@ class FlightController:
         sp = nav.sp
         return self._position_step(dt, p, v, q, w, landed, sp.pos, sp.vel, (math.nan,) * 3, sp.yaw,
                                    sp.landing)
+
+    def _offboard_attitude(self, sp: AttitudeSetpoint, q, dt: float) -> None:
+        """Attitude loop (decimated) on an offboard attitude setpoint, given rates as feed-forward."""
+        self._att_acc += dt
+        if self._att_acc >= self._att_period - 1e-9:
+            self._att_acc = 0.0
+            if sp.q != self._q_sp:
+                self._att.set_attitude_setpoint(sp.q, 0.0)
+                self._q_sp = sp.q
+            r = self._att.update(q)
+            lim = self._att.rate_limit
+            g = sp.rates_given
+            rs = sp.rates
+            self._rate_sp = tuple(min(max(r[i] + (rs[i] if g[i] else 0.0), -lim[i]), lim[i])
+                                  for i in range(3))
 
     def _offboard_position(self, sp: PositionSetpoint, dt, p, v, q, w,
                            landed) -> tuple[float, float, float, float]:
@@ -351,6 +402,7 @@ class FlightController:
     def _position_step(self, dt, p, v, q, w, landed, pos_sp, vel_sp, acc_sp, yaw_sp: float,
                        landing: bool) -> tuple[float, float, float, float]:
         """Position loop (decimated) → attitude loop (decimated) → rate loop, NED setpoints (NaN: free)."""
+        published = self._rate_sp, self._thrust_sp     # the previous attitude cycle's output
         self._pos_acc += dt
         if self._pos_acc >= self._pos_period - 1e-9:
             pdt = self._pos_acc if math.isfinite(self._pos_acc) else self._pos_period
@@ -368,11 +420,14 @@ class FlightController:
         if self._att_acc >= self._att_period - 1e-9:
             self._att_acc = 0.0
             self._rate_sp = self._att.update(q)
+        if self._handoff:
+            return self._rate_step(w, dt, landed, published[1], published[0])
         return self._rate_step(w, dt, landed, self._thrust_sp)
 
-    def _rate_step(self, w, dt, landed, thrust) -> tuple[float, float, float, float]:
+    def _rate_step(self, w, dt, landed, thrust, rate_sp=None) -> tuple[float, float, float, float]:
+        """Rate loop on body rates ``w`` [rad/s FRD] toward ``rate_sp`` (default: the latest)."""
         rc = self._rate
-        tq = rc.update(w, self._rate_sp, self._wdot, dt, landed)
+        tq = rc.update(w, self._rate_sp if rate_sp is None else rate_sp, self._wdot, dt, landed)
         t0 = min(max(tq[0], -1.0), 1.0)
         t1 = min(max(tq[1], -1.0), 1.0)
         t2 = min(max(self._yaw_tq.update(tq[2], dt), -1.0), 1.0)
