@@ -76,6 +76,29 @@ def test_handoff_rate_loop_uses_the_previous_attitude_output():
     assert handoff[1][0] == pytest.approx(fresh[0][0], rel=1e-12)
 
 
+def _hold_cycles(**timing) -> list[tuple[float, float]]:
+    """Position hold (AUTO) starting rolled by 0.2 rad; (roll torque, thrust) per gyro sample."""
+    fc = FlightController(DELIVERY, {"IMU_GYRO_CUTOFF": 0.0, "IMU_DGYRO_CUTOFF": 0.0}, initially_armed=True,
+                          **timing)
+    rows = []
+    for c in range(1, 4):
+        t = c * GYRO * DT
+        out = fc.update(t, GYRO * DT, Est(t, q=ROLLED))
+        rows.append((float(out[0]), float(out[3])))
+    return rows
+
+
+def test_handoff_in_the_position_loops_too():
+    # GIVEN position hold (AUTO modes' position → attitude → rate cascade), rolled at the start
+    fresh, handoff = _hold_cycles(), _hold_cycles(rate_sp_handoff=True)
+    # THEN without the hand-off the first cycle already levels the vehicle with hover thrust
+    assert fresh[0][0] < 0.0 and fresh[0][1] > 0.3
+    # and with it the first cycle runs on the (idle) setpoint published before, the second on the first's
+    assert handoff[0] == (0.0, 0.0)
+    assert handoff[1][0] == pytest.approx(fresh[0][0], rel=1e-12)
+    assert handoff[1][1] == fresh[0][1]
+
+
 def test_handoff_also_delays_the_thrust_the_rate_loop_outputs():
     # GIVEN a thrust step in OFFBOARD attitude mode with the hand-off
     fc = _offboard(rate_sp_handoff=True)
@@ -143,7 +166,8 @@ def test_timing_is_off_by_default_and_on_for_px4_sih_only():
         if name == "px4_sih":
             assert timing.rate_sp_handoff and timing.setpoint_delay_s == pytest.approx(0.010)
         else:
-            assert timing == FcTiming(), name
+            assert not timing.rate_sp_handoff and timing.setpoint_delay_s == 0.0, name
+    assert FcTiming() == FcTiming(rate_sp_handoff=False, setpoint_delay_s=0.0)
     fc = FlightController(DELIVERY)
     assert not fc._handoff and fc._delay is None
 
