@@ -72,7 +72,8 @@ parts.append("## Scenarios: `mavlink_defs/data/scenarios/<name>.toml`\n\nTop lev
 parts.append(table(S.Run, "[run]"))
 for cls, key in ((SC.SitlConfig, "[sitl]"), (SC.Initial, "[sitl.initial]"), (SC.Uncertainty, "[sitl.uncertainty]"),
                  (SC.Disturbance, "[sitl.disturbance]"), (SC.Wind, "[sitl.wind]"), (SC.Sensors, "[sitl.sensors]"),
-                 (SC.GroundContact, "[sitl.ground_contact]"), (SC.Events, "[sitl.events]")):
+                 (SC.GroundContact, "[sitl.ground_contact]"), (SC.FcTiming, "[sitl.fc_timing]"),
+                 (SC.Events, "[sitl.events]")):
     parts.append(table(cls, key))
 for cls in (C.CompanionConfig, C.TrajectoryConfig):
     parts.append(table(cls, "[companion]" if cls is C.CompanionConfig else "[companion.trajectory]"))
