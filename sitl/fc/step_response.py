@@ -62,13 +62,16 @@ def _euler(q) -> tuple[float, float, float]:
 
 
 def attitude_step(vehicle, overrides=None, *, axis: str = "roll", step: float = 0.2, imu_rate_hz: float = 250.0,
-                  tau: float = 0.05, duration: float = 2.0) -> tuple[StepMetrics, np.ndarray]:
+                  tau: float = 0.05, duration: float = 2.0, rate_sp_handoff: bool = False,
+                  setpoint_delay: float = 0.0) -> tuple[StepMetrics, np.ndarray]:
     """Step ``axis`` (roll | pitch | yaw) by ``step`` [rad]; returns metrics and the (N, 2) trace (t [s], angle [rad]).
 
-    ``tau`` [s] is the actuator lag (SIH_T_TAU default 0.05); ``overrides`` are FC parameters by PX4 name.
+    ``tau`` [s] is the actuator lag (SIH_T_TAU default 0.05); ``overrides`` are FC parameters by PX4 name;
+    ``rate_sp_handoff`` and ``setpoint_delay`` [s] are the FC's PX4 timings (``FlightController``).
     """
     k_axis = ("roll", "pitch", "yaw").index(axis)
-    fc = FlightController(vehicle, overrides, initially_armed=True)
+    fc = FlightController(vehicle, overrides, initially_armed=True, rate_sp_handoff=rate_sp_handoff,
+                          setpoint_delay=setpoint_delay)
     body = RigidBodyDouble(vehicle, tau=tau, p=(0.0, 0.0, -10.0), ground=False, drag=0.0)
     thrust = fc.params["MPC_THR_HOVER"]
     every = max(1, round(1.0 / (imu_rate_hz * _DT)))
@@ -115,7 +118,8 @@ def main(argv=None) -> int:
     imu = a.imu_rate if a.imu_rate else (sens.imu_rate_hz if sens.model == "ekf2_sih" else 1000.0)
     motor = getattr(sc.vehicle, "motor", None)
     tau = a.tau if a.tau is not None else (motor.tau_up_s if motor is not None else 0.0)
-    m, _ = attitude_step(sc.vehicle, cfg.fc, axis=a.axis, step=a.step, imu_rate_hz=imu, tau=tau)
+    m, _ = attitude_step(sc.vehicle, cfg.fc, axis=a.axis, step=a.step, imu_rate_hz=imu, tau=tau,
+                         rate_sp_handoff=cfg.fc_timing.rate_sp_handoff, setpoint_delay=cfg.fc_timing.setpoint_delay_s)
     print(json.dumps({"scenario": sc.name, "axis": a.axis, "step_rad": a.step, "imu_rate_hz": imu, "tau_s": tau,
                       **asdict(m)}))
     return 0
