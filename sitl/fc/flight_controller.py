@@ -151,7 +151,7 @@ class FlightController:
         self._att_period = 1.0 / ATTITUDE_LOOP_HZ
         self._handoff = bool(rate_sp_handoff)
         self._delay: SetpointDelay[ActuatorSetpoint | AttitudeSetpoint | PositionSetpoint] | None = (
-            SetpointDelay(setpoint_delay) if setpoint_delay > 0.0 else None)
+            SetpointDelay(setpoint_delay) if setpoint_delay != 0.0 else None)   # SetpointDelay refuses < 0, NaN
 
     # ------------------------------------------------------------------ parameters → loops
     def _apply_params(self) -> None:

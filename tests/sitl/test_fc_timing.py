@@ -185,3 +185,9 @@ def test_bad_fc_timing_is_a_one_line_error(table, allowed):
     msg = str(e.value)
     assert "\n" not in msg and "x.toml" in msg and "sitl.fc_timing." in msg
     assert allowed in msg.lower()
+
+
+@pytest.mark.parametrize("delay", [-0.001, math.nan])
+def test_fc_refuses_a_negative_or_nan_delay(delay):
+    with pytest.raises(ValueError, match="setpoint delay"):
+        FlightController(DELIVERY, setpoint_delay=delay)
