@@ -38,7 +38,7 @@ from collections import Counter
 
 import numpy as np
 
-from harness.pair import start_pair
+from harness.pair import flight_timeouts, start_pair
 from harness.sched import run_queue_wait_s
 from mavlink_defs.impair import ImpairSpec, Proxy
 from mavlink_defs.mav import mav
@@ -279,7 +279,7 @@ def run_flight(scenario: str, duration: float, seed: int, *, frames: int = 0, ra
             "offboard_seen": state["seen_offboard"],
             "offboard_at_end": state["offboard"], "proxy": dict(proxy.counts),
             "reject_reports": state.get("reports", 0),
-            "lockstep_timeouts": sum(1 for ln in serr.splitlines() if "free-running" in ln)}
+            "lockstep_timeouts": flight_timeouts(serr, res)}
 
 
 def accuracy_difference(a: dict, b: dict) -> float:

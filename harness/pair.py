@@ -16,16 +16,19 @@ watchdog.
 from __future__ import annotations
 
 import os
+import re
 import subprocess
 import sys
 from collections.abc import Sequence
 from typing import IO
 
 from mavlink_defs.proc import preexec_die_with_parent
+from mavlink_defs.timebase import us_from_s
 
-__all__ = ["RELAY_TIMEOUT_S", "start_pair"]
+__all__ = ["RELAY_TIMEOUT_S", "flight_timeouts", "start_pair"]
 
 RELAY_TIMEOUT_S = 2.5          # wall s without an answer (SITL) or a state (companion) through the relay
+_TIMEOUT_T = re.compile(r"no setpoint for t=(\d+) us")     # the SITL's lockstep time-out line
 
 
 def start_pair(scenario: str, sim_s: float, seed: int, *, companion_port: int, relay_port: int, json_path: str,
@@ -65,3 +68,12 @@ def start_pair(scenario: str, sim_s: float, seed: int, *, companion_port: int, r
                             stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=errs[1],
                             preexec_fn=preexec_die_with_parent())
     return comp, sitl
+
+
+def flight_timeouts(sitl_stderr: str, result: dict) -> int:
+    """The SITL's lockstep time-outs of states up to the companion's last one (``result["sim_s"]``,
+    its result JSON; none: all count). Later ones are the SITL noticing that the companion has
+    finished and left, whether they come before the SITL is stopped is a race."""
+    flown_us = us_from_s(result["sim_s"]) if "sim_s" in result else 2**63
+    return sum(1 for line in sitl_stderr.splitlines()
+               if "free-running" in line and (m := _TIMEOUT_T.search(line)) and int(m.group(1)) <= flown_us)

@@ -43,13 +43,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from harness.pair import start_pair
+from harness.pair import flight_timeouts, start_pair
 from mavlink_defs.impair import ImpairSpec, Proxy
 from mavlink_defs.mav import mav
 from mavlink_defs.proc import Stopped, free_udp_port, stop_on_signals, stop_process
-from mavlink_defs.timebase import S_PER_US, US_PER_S, us_from_s
+from mavlink_defs.timebase import S_PER_US, US_PER_S
 
-_TIMEOUT_T = re.compile(r"no setpoint for t=(\d+) us")
 _RESENT = re.compile(r"lockstep: (\d+) unanswered states re-sent")
 
 __all__ = ["Hostile", "flood_bench", "junk_cost_us", "main", "soak"]
@@ -219,22 +218,17 @@ def _start(scenario: str, sim_s: float, seed: int, relay_port: int, companion_po
     return comp, sitl, errs, jpath
 
 
-def _sitl_summary(stderr: str, flown_us: int) -> tuple[dict, int, int]:
-    """(rejected input by kind, lockstep time-outs, states re-sent) from the SITL's stderr.
-
-    Only time-outs of states up to ``flown_us`` (the companion's last state) count: the ones
-    after it are the SITL noticing that the companion has finished and left.
-    """
+def _sitl_summary(stderr: str, res: dict) -> tuple[dict, int, int]:
+    """(rejected input by kind, lockstep time-outs during the flight (``harness.pair.flight_timeouts``),
+    states re-sent) from the SITL's stderr and the companion's result ``res``."""
     rej: dict = {}
-    timeouts = resent = 0
+    resent = 0
     for line in stderr.splitlines():
         if line.startswith("sitl: rejected input "):
             rej = json.loads(line[len("sitl: rejected input "):])
-        elif "free-running" in line and (m := _TIMEOUT_T.search(line)) and int(m.group(1)) <= flown_us:
-            timeouts += 1
         elif m := _RESENT.search(line):
             resent = int(m.group(1))
-    return rej, timeouts, resent
+    return rej, flight_timeouts(stderr, res), resent
 
 
 def _stop_all(flooder, comp: subprocess.Popen, sitl: subprocess.Popen, asked: bool) -> None:
@@ -297,8 +291,7 @@ def soak(sim_s: float, hostile: Hostile, *, scenario: str = "paper", seed: int =
         with open(jpath) as f:
             res = json.load(f)
     shutil.rmtree(tmp, ignore_errors=True)       # nothing left in the temporary directory
-    flown_us = us_from_s(res["sim_s"]) if "sim_s" in res else 2**63    # no result: every time-out counts
-    rej, timeouts, resent = _sitl_summary(out[1], flown_us)
+    rej, timeouts, resent = _sitl_summary(out[1], res)
     fly_wall = res.get("fly_wall_s") or res.get("wall_s") or float("nan")
     return {"completed": bool(res.get("completed")), "timed_out": timed_out, "companion_exit": comp.returncode,
             "sitl_exit": sitl.returncode, "sim_s": res.get("fly_sim_s", sim_s),

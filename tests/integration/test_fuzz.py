@@ -29,8 +29,8 @@ def test_fuzzing_50k_frames_mid_flight_changes_nothing_and_is_counted():
     # no crash, no escaped exception: both processes ended normally and the flight completed
     assert fz["sitl_exit"] == 0 and fz["companion"]["completed"] and ref["companion"]["completed"]
     # lockstep is deterministic, so "unchanged accuracy" is exact: not one state or setpoint was disturbed
-    # (the one lockstep time-out of each run is the SITL waiting after the companion has finished)
-    assert fz["lockstep_timeouts"] == ref["lockstep_timeouts"] <= 1
+    # (time-outs after the companion's last state, the SITL noticing it left, are not counted)
+    assert fz["lockstep_timeouts"] == ref["lockstep_timeouts"] == 0
     assert accuracy_difference(ref["companion"], fz["companion"]) == 0.0
     assert fz["companion"]["steps"] == ref["companion"]["steps"]
     # rejected input is counted by kind on both sides
