@@ -147,3 +147,22 @@ async def mavsdk_autopilot(port: int, sitl: SitlProcess):
         system = await bounded(msdk.first_autopilot(timeout_s=10.0), 12.0, "autopilot discovery")
         assert system is not None, f"MAVSDK found no autopilot; SITL stderr: {sitl.err()[-1000:]}"
         yield system
+
+
+def read_stderr_until(p: subprocess.Popen, text: str, timeout: float, buf: bytearray | None = None) -> bytearray:
+    """Read ``p``'s stderr into ``buf`` (a new one if None) until ``text`` appears in what this call
+    read, within ``timeout`` s (assertion with the last output otherwise); returns ``buf``."""
+    import selectors
+    buf = bytearray() if buf is None else buf
+    start = len(buf)
+    sel = selectors.DefaultSelector()
+    sel.register(p.stderr, selectors.EVENT_READ)
+    deadline = time.monotonic() + timeout
+    while text.encode() not in buf[start:]:
+        left = deadline - time.monotonic()
+        assert left > 0, f"timed out waiting for {text!r} in stderr: {bytes(buf[-500:])!r}"
+        if sel.select(left):
+            chunk = os.read(p.stderr.fileno(), 65536)
+            assert chunk, f"child closed stderr before {text!r}: {bytes(buf[-500:])!r}"
+            buf += chunk
+    return buf

@@ -5,7 +5,6 @@ from __future__ import annotations
 import collections
 import json
 import math
-import os
 import re
 import signal
 import socket
@@ -23,6 +22,7 @@ from mavlink_defs.recording.errors import RecordingError
 from mavlink_defs.mav import mav
 from mavlink_defs.recording.reader import (iter_messages, iter_raw, read_metadata, summary_counts,
                                            topics, validate)
+from tests.integration.helpers import read_stderr_until
 
 pytestmark = pytest.mark.integration
 
@@ -242,19 +242,7 @@ def test_sigkill_then_recover_loses_at_most_the_last_second(tmp_path):
 
 def _wait_stderr(p, text: str, timeout: float) -> str:
     """Read the child's stderr until ``text`` appears (bounded), return what was read."""
-    import selectors
-    sel = selectors.DefaultSelector()
-    sel.register(p.stderr, selectors.EVENT_READ)
-    buf = b""
-    deadline = time.monotonic() + timeout
-    while text.encode() not in buf:
-        left = deadline - time.monotonic()
-        assert left > 0, f"timed out waiting for {text!r} in stderr: {buf[-500:]!r}"
-        if sel.select(left):
-            chunk = os.read(p.stderr.fileno(), 4096)
-            assert chunk, f"child closed stderr before {text!r}: {buf[-500:]!r}"
-            buf += chunk
-    return buf.decode(errors="replace")
+    return read_stderr_until(p, text, timeout).decode(errors="replace")
 
 
 @pytest.mark.parametrize(("sig", "inherited"), [(signal.SIGINT, "default"), (signal.SIGINT, "ignored"),

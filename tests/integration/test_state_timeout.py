@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import os
 import re
-import selectors
 import signal
 import subprocess
 import sys
@@ -19,25 +18,11 @@ import time
 import pytest
 
 from mavlink_defs.proc import free_udp_port
+from tests.integration.helpers import read_stderr_until
 
 pytestmark = pytest.mark.integration
 STALL_S = 1.5          # wall s the SITL is frozen: the stimulus (longer than the 1 s default, shorter than 2 s)
 _T = re.compile(rb"t=\s*([0-9.]+) s")
-
-
-def _read_until(p: subprocess.Popen, text: str, timeout: float, buf: bytearray) -> None:
-    """Read ``p``'s stderr into ``buf`` until ``text`` appears after what ``buf`` held (bounded)."""
-    start = len(buf)
-    sel = selectors.DefaultSelector()
-    sel.register(p.stderr, selectors.EVENT_READ)
-    deadline = time.monotonic() + timeout
-    while text.encode() not in buf[start:]:
-        left = deadline - time.monotonic()
-        assert left > 0, f"no {text!r} within {timeout} s: {bytes(buf[-400:])!r}"
-        if sel.select(left):
-            chunk = os.read(p.stderr.fileno(), 65536)
-            assert chunk, f"stderr closed before {text!r}: {bytes(buf[-400:])!r}"
-            buf += chunk
 
 
 def _last_t(buf: bytearray) -> float:
@@ -50,7 +35,7 @@ def _read_until_t(p: subprocess.Popen, t: float, timeout: float, buf: bytearray)
     deadline = time.monotonic() + timeout
     while not _T.findall(bytes(buf)) or _last_t(buf) < t:
         assert time.monotonic() < deadline, f"the flight did not reach t = {t} s: {bytes(buf[-400:])!r}"
-        _read_until(p, "|e_p|", deadline - time.monotonic(), buf)
+        read_stderr_until(p, "|e_p|", deadline - time.monotonic(), buf)
 
 
 def _pair(*companion_args: str):
@@ -75,14 +60,14 @@ def test_a_stall_stops_the_flight_only_past_the_state_timeout(args, survives, li
     comp, sitl = _pair(*args)
     buf = bytearray()
     try:
-        _read_until(comp, "|e_p|", 120, buf)             # flying in OFFBOARD
+        read_stderr_until(comp, "|e_p|", 120, buf)             # flying in OFFBOARD
         t_stall = _last_t(buf)
         _freeze(sitl, STALL_S)
         if survives:
             _read_until_t(comp, t_stall + 2.0, 60, buf)  # the flight moves on after the stall
             assert comp.poll() is None and b"state stream stopped" not in buf, bytes(buf[-400:])
             os.kill(sitl.pid, signal.SIGSTOP)            # and a longer silence still stops it
-        _read_until(comp, "state stream stopped", 30, buf)
+        read_stderr_until(comp, "state stream stopped", 30, buf)
         rc = comp.wait(timeout=30)
     finally:
         for p in (sitl, comp):
