@@ -13,7 +13,6 @@ from mavlink_defs import cliargs
 __all__ = ["build_parser", "main"]
 
 
-
 def _add_fly(sub) -> None:
     p = sub.add_parser("fly", help="fly one flight over MAVLink (starts the bundled SITL unless --connect)")
     p.add_argument("--scenario", default="paper",
