@@ -30,6 +30,7 @@ import numpy as np
 
 from companion.errors import CompanionError
 from mavlink_defs import cliargs
+from mavlink_defs.proc import stop_process
 from mavlink_defs.timebase import s_from_ns
 
 __all__ = ["REFERENCE", "compare", "main", "side_metrics"]
@@ -57,10 +58,15 @@ def _fly_cmd(scenario: str, log: Path, js: Path, connect: str, realtime: bool) -
 
 def _run_fly(cmd: list[str], what: str) -> None:
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [str(REPO), os.environ.get("PYTHONPATH")])))
-    r = subprocess.run(cmd, stdin=subprocess.DEVNULL, capture_output=True, text=True, env=env, check=False,
-                       timeout=FLY_TIMEOUT_S)
-    if r.returncode != 0:
-        tail = (r.stderr.strip() or r.stdout.strip()).splitlines()[-3:]
+    with subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                          text=True, env=env) as p:
+        try:
+            out, err = p.communicate(timeout=FLY_TIMEOUT_S)
+        except BaseException:       # a time-out or our own SIGTERM: SIGTERM it too, so it finishes its files
+            stop_process(p)
+            raise
+    if p.returncode != 0:
+        tail = (err.strip() or out.strip()).splitlines()[-3:]
         raise CompanionError(f"{what}: companion fly failed: {' | '.join(tail)}")
 
 
@@ -341,15 +347,17 @@ def run(args) -> dict:
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     from mavlink_defs.config import ConfigError
+    from mavlink_defs.proc import Stopped, stop_on_signals
     from mavlink_defs.recording.errors import RecordingError
+    stop_on_signals()               # SIGTERM unwinds like Ctrl-C: the peers are stopped on the way out
     try:
         res = run(args)
     except (CompanionError, ConfigError, RecordingError, OSError, ValueError, subprocess.TimeoutExpired) as e:
         print(f"companion fidelity: {e}", file=sys.stderr)
         return 1
-    except KeyboardInterrupt:       # the peers were stopped on the way out (context managers, finally)
-        print("companion fidelity: interrupted", file=sys.stderr)
-        return 130
+    except Stopped as e:            # the peers were stopped on the way out (context managers, finally)
+        print(f"companion fidelity: stopped by {e.name}", file=sys.stderr)
+        return e.exit_code
     src = res["peer_source"] if isinstance(res["peer_source"], str) else ", ".join(map(str, res["peer_source"]))
     print(f"fidelity: {res['scenario']} on our SITL (lockstep, seeds {res['runs']['sitl_seeds']}) "
           f"vs PX4 SIH ({res['runs']['peer']} flight(s): {src})")

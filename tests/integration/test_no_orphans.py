@@ -29,6 +29,7 @@ SWEEP = ["-m", "companion", "sweep", "--runs", "2", "--duration", "30", "--worke
 SOAK = ["-m", "harness.soak", "--sim-s", "60", "--flood", "0", "--oversize", "0", "--param-storm", "0",
         "--gcs-odometry", "0"]
 FUZZ = ["-m", "companion", "fuzz", "--frames", "1000", "--duration", "30"]
+FIDELITY = ["-m", "companion", "fidelity", "--seeds", "1"]
 
 
 def _start(tmp_path, args: list[str]) -> subprocess.Popen:
@@ -146,3 +147,12 @@ def test_sigtermed_soak_stops_both_sides_and_reports(tmp_path):
     assert out.startswith("soak: 60 s of sim time: completed=False"), out[:300]
     assert "stopped by SIGTERM: the companion and the SITL were stopped" in out, out
     assert "companion exit 143" in out, out          # it was flying: its own SIGTERM handling (128 + 15), not a kill
+
+
+def test_sigtermed_fidelity_stops_its_flight_and_sitl_in_one_line(tmp_path):
+    # GIVEN `companion fidelity` flying our side (its lockstep SITL and a `companion fly` it started)
+    # WHEN it gets SIGTERM THEN both end, and it says so in one line with exit code 143
+    top = _start(tmp_path, FIDELITY)
+    kids = _children_up(top, ["companion fly", "-m sitl"])
+    code = _signal(top, kids, signal.SIGTERM)
+    _one_line_stop(tmp_path, code, signal.SIGTERM, "companion fidelity: stopped by SIGTERM")
