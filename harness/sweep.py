@@ -205,9 +205,8 @@ def _stopped(e, checkpoint: str | None = None) -> int:
     return e.exit_code
 
 
-def _main(argv: list[str] | None) -> int:
+def _parser():
     from mavlink_defs import cliargs
-    from mavlink_defs.proc import Stopped
     ap = cliargs.ArgumentParser(prog="companion sweep", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--scenario", default="delivery", help="bundled scenario name or TOML path (default: %(default)s)")
@@ -230,25 +229,49 @@ def _main(argv: list[str] | None) -> int:
                     help="JSON-lines file of finished runs: appended as each run ends, and runs it "
                          "already holds are not flown again (resume a campaign, or grow it with a "
                          "larger --runs) (default: none)")
-    a = ap.parse_args(argv)
+    return ap
+
+
+def _check_args(a) -> list[str]:
+    """The controllers to fly; a ``ValueError`` names what is wrong before any flight."""
     if a.runs < 1:
-        print("companion sweep: --runs must be at least 1", file=sys.stderr)
-        return 2
+        raise ValueError("--runs must be at least 1")
     controllers = [c.strip() for c in a.controllers.split(",") if c.strip()]
     from companion.control.registry import spec
-    try:
-        [spec(c) for c in controllers]     # built-in, package.module:Class or entry point
-    except ValueError as e:
-        print(f"companion sweep: {e}", file=sys.stderr)
-        return 2
+    [spec(c) for c in controllers]     # built-in, package.module:Class or entry point
     if a.json_path:
         from companion.errors import CompanionError
         from companion.flight_record import check_output_path
         try:
             check_output_path(a.json_path, "--json")        # before the campaign, not after it
         except CompanionError as e:
-            print(f"companion sweep: {e}", file=sys.stderr)
-            return 2
+            raise ValueError(str(e)) from None
+    return controllers
+
+
+def _print_results(summary: dict, pair: dict, yaw: dict) -> None:
+    """The campaign tables: spiral RMSE per controller, paired improvements, the yaw-load table."""
+    print(f"{'controller':<24} {'median':>8} {'p95':>8} {'worst':>8}  crashed  fly-away   (spiral 3-D RMSE, truth, m)")
+    for c, s in summary.items():
+        r = s["spiral_rmse_m"]
+        f = (lambda x: f"{x:8.4f}" if x is not None else f"{'-':>8}")
+        print(f"{c:<24} {f(r['median'])} {f(r['p95'])} {f(r['worst'])}  {s['crashed']:7d}  {s['fly_away']:8d}")
+    from harness.paired import fmt_ci
+    for c, v in pair.items():
+        print(f"hgdo-nn-afsmc vs {c:<12} improvement {fmt_ci(v['improvement_pct'], unit=' %')} "
+              f"(median, bootstrap 95 % CI, {v['improvement_pct']['n']} paired draws)")
+    from harness.yaw_budget import format_table
+    print("\n".join(format_table(yaw)) + "   (harness.yaw_budget: post-release yaw load)")
+
+
+def _main(argv: list[str] | None) -> int:
+    from mavlink_defs.proc import Stopped
+    a = _parser().parse_args(argv)
+    try:
+        controllers = _check_args(a)
+    except ValueError as e:
+        print(f"companion sweep: {e}", file=sys.stderr)
+        return 2
     specs = make_specs(a.scenario, a.runs, a.seed, controllers, a.mode, a.duration, a.around)
     t0 = time.monotonic()
     try:
@@ -262,30 +285,19 @@ def _main(argv: list[str] | None) -> int:
     runs.sort(key=lambda e: (e["run"], e["controller"]))
     summary = summarize(runs)
     pair = paired(runs) if "hgdo-nn-afsmc" in controllers else {}
+    from harness.yaw_budget import load_table
+    yaw = load_table(runs, a.scenario, a.around)
     print(f"{a.runs} draws x {len(controllers)} controllers, {a.scenario} / {a.mode}, engine {a.engine}: "
           f"{flown} flights in {wall:.1f} s ({flown / max(wall, 1e-9):.2f} flights/s)"
           + (f", {len(specs) - flown} from the checkpoint" if flown < len(specs) else ""))
-    print(f"{'controller':<24} {'median':>8} {'p95':>8} {'worst':>8}  crashed  fly-away   (spiral 3-D RMSE, truth, m)")
-    for c, s in summary.items():
-        r = s["spiral_rmse_m"]
-        f = (lambda x: f"{x:8.4f}" if x is not None else f"{'-':>8}")
-        print(f"{c:<24} {f(r['median'])} {f(r['p95'])} {f(r['worst'])}  {s['crashed']:7d}  {s['fly_away']:8d}")
-    from harness.paired import fmt_ci
-    for c, v in pair.items():
-        print(f"hgdo-nn-afsmc vs {c:<12} improvement {fmt_ci(v['improvement_pct'], unit=' %')} "
-              f"(median, bootstrap 95 % CI, {v['improvement_pct']['n']} paired draws)")
-    from harness.yaw_budget import format_table, load_table
-    yaw = load_table(runs, a.scenario, a.around)
-    print("\n".join(format_table(yaw)) + "   (harness.yaw_budget: post-release yaw load)")
+    _print_results(summary, pair, yaw)
     if a.json_path:
-        out = {"runs": runs, "summary": summary, "paired": pair, "metrics_source": "truth", "yaw_load": yaw,
-               "scenario": a.scenario, "mode": a.mode, "seed": a.seed, "n_draws": a.runs, "duration": a.duration,
-               "timing": {"engine": a.engine, "wall_s": wall, "flights": flown,
-                          "flights_per_s": flown / max(wall, 1e-9), "from_checkpoint": len(specs) - flown}}
-        tmp = f"{a.json_path}.tmp{os.getpid()}"
-        with open(tmp, "w") as fh:
-            json.dump(out, fh, indent=1, sort_keys=True)
-        os.replace(tmp, a.json_path)
+        from mavlink_defs.cliargs import write_json
+        write_json(a.json_path, {
+            "runs": runs, "summary": summary, "paired": pair, "metrics_source": "truth", "yaw_load": yaw,
+            "scenario": a.scenario, "mode": a.mode, "seed": a.seed, "n_draws": a.runs, "duration": a.duration,
+            "timing": {"engine": a.engine, "wall_s": wall, "flights": flown,
+                       "flights_per_s": flown / max(wall, 1e-9), "from_checkpoint": len(specs) - flown}})
     return 0
 
 
