@@ -138,7 +138,7 @@ def cost_of(scenario: str, name: str, gains_dict: dict, modes=tuple(CONDITIONS),
 
 
 def tune_controller(scenario: str, name: str, budget: int, seed: int, log=print,
-                    duration: float | None = None, draws=()) -> tuple[dict, dict]:
+                    duration: float | None = None, draws=(), modes=tuple(CONDITIONS)) -> tuple[dict, dict]:
     """Seeded coordinate search (module doc); returns (best gains dict, best cost record)."""
     rng = np.random.default_rng(np.random.SeedSequence(seed).spawn(3)[list(TUNED).index(name)])
     keys = TUNED[name]
@@ -148,7 +148,7 @@ def tune_controller(scenario: str, name: str, budget: int, seed: int, log=print,
     def evaluate(g):
         key = tuple(round(g[k], 12) for k in keys)
         if key not in cache:
-            cache[key] = cost_of(scenario, name, g, duration=duration, draws=draws)
+            cache[key] = cost_of(scenario, name, g, modes=modes, duration=duration, draws=draws)
         return cache[key]
 
     best = evaluate(x)
@@ -200,34 +200,64 @@ def write_gains(path: Path, results: dict, header: list[str], scenario: str = "d
 
 
 def _job(args):
-    scenario, name, budget, seed, duration, n_draws = args
+    scenario, name, budget, seed, duration, n_draws, modes = args
     t0 = time.time()
     g, rec = tune_controller(scenario, name, budget, seed, log=lambda s: print(s, flush=True),
-                             duration=duration, draws=tuning_draws(n_draws))
+                             duration=duration, draws=tuning_draws(n_draws), modes=modes)
     return name, g, rec, time.time() - t0
+
+
+_FLIGHT_TEXT = {"actuator": "actuator mode", "attitude": "attitude mode",
+                "attitude-impaired": f"attitude mode over a degraded link ({ROBUSTNESS_SPEC}, sim time, harness.impaired)"}
+
+
+def _header(a, modes: tuple, wall_s: float) -> list[str]:
+    """The gains file's header: the command that regenerates it, the procedure, cost and start."""
+    opts = ("" if a.duration is None else f" --duration {a.duration:g}") + (f" --draws {a.draws}" if a.draws else "") \
+        + ("" if modes == tuple(CONDITIONS) else f" --modes {','.join(modes)}")
+    return [f"Gains for the {a.scenario} scenario, generated — do not hand-edit; regenerate with:",
+            f"  nice -n 10 python -m harness.tune --scenario {a.scenario} --budget {a.budget} --seed {a.seed}{opts}",
+            "procedure: harness/tune.py (seeded coordinate search over log-gains from fixed start values,",
+            f"  {a.budget} evaluations per controller, each = flights in {', '.join(_FLIGHT_TEXT[m] for m in modes)},",
+            *([f"  and {DRAW_MODE} mode on {a.draws} spread plant draws (harness.sweep.draw, seed {TUNE_DRAW_SEED}),"]
+              if a.draws else []),
+            "  in-process engine harness.engine.fly_in_process"
+            + (f", spiral shortened to {a.duration:g} s" if a.duration else "") + ")",
+            "cost: mean over those flights of 3-D RMSE of the TRUE position over the metrics phase [m] (cap 5)",
+            "  + 0.02·mean‖τ/τmax‖² (actuator) or 0.02·mean(Δθ/0.03 rad)² of the attitude setpoint (attitude)",
+            "  + 2 (not completed) + 15 (flight raised)",
+            f"start: {'paper_as_printed.toml' if a.scenario.startswith('paper') else 'harness/tune.py START'}; "
+            f"plant seed: the scenario's run.seed; search seed {a.seed}; wall time {wall_s:.0f} s"]
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m harness.tune")
     ap.add_argument("--scenario", default="delivery")
-    ap.add_argument("--budget", type=int, default=24, help="evaluations per controller (each = both modes)")
+    ap.add_argument("--budget", type=int, default=24, help="evaluations per controller (each = the --modes flights)")
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--controllers", default="hgdo-nn-afsmc,rfbl,nftsmc")
     ap.add_argument("--duration", type=float, default=None, help="spiral length override for the search [s]")
     ap.add_argument("--draws", type=int, default=0,
                     help=f"also fly N {DRAW_MODE}-mode flights on spread plant draws (seed {TUNE_DRAW_SEED})")
+    ap.add_argument("--modes", default=",".join(CONDITIONS),
+                    help="comma-separated flights of an evaluation, of: %(default)s (e.g. attitude,attitude-impaired "
+                         "for an autopilot that takes no actuator setpoints, such as PX4 >= v1.14)")
     ap.add_argument("--out", default=None)
     a = ap.parse_args(argv)
+    modes = tuple(m.strip() for m in a.modes.split(",") if m.strip())
     names = a.controllers.split(",")
     bad = [n for n in names if n not in TUNED]
     if bad:
         print(f"harness.tune: unknown controller {bad[0]!r}; valid: {', '.join(TUNED)}", file=sys.stderr)
         return 2
+    if not modes or any(m not in CONDITIONS for m in modes):
+        print(f"harness.tune: --modes takes {', '.join(CONDITIONS)}", file=sys.stderr)
+        return 2
     if a.draws < 0:
         print("harness.tune: --draws must be >= 0", file=sys.stderr)
         return 2
-    jobs = [(a.scenario, n, a.budget, a.seed, a.duration, a.draws) for n in names]
+    jobs = [(a.scenario, n, a.budget, a.seed, a.duration, a.draws, modes) for n in names]
     results = {}
     t0 = time.time()
     with ProcessPoolExecutor(max_workers=a.jobs) as ex:
@@ -236,21 +266,7 @@ def main(argv=None) -> int:
             print(f"[{name}] done in {dt:.0f} s: cost {rec['cost']:.4f}", flush=True)
     results = {n: results[n] for n in names}
     out = Path(a.out) if a.out else GAINS_DIR / f"{a.scenario}.toml"
-    dur = ("" if a.duration is None else f" --duration {a.duration:g}") + (f" --draws {a.draws}" if a.draws else "")
-    header = [f"Gains for the {a.scenario} scenario, generated — do not hand-edit; regenerate with:",
-              f"  nice -n 10 python -m harness.tune --scenario {a.scenario} --budget {a.budget} --seed {a.seed}{dur}",
-              "procedure: harness/tune.py (seeded coordinate search over log-gains from fixed start values,",
-              f"  {a.budget} evaluations per controller, each = flights in actuator mode, attitude mode and attitude",
-              f"  mode over a degraded link ({ROBUSTNESS_SPEC}, sim time, harness.impaired),",
-              *([f"  and {DRAW_MODE} mode on {a.draws} spread plant draws (harness.sweep.draw, seed {TUNE_DRAW_SEED}),"]
-                if a.draws else []),
-              "  in-process engine harness.engine.fly_in_process"
-              + (f", spiral shortened to {a.duration:g} s" if a.duration else "") + ")",
-              "cost: mean over those flights of 3-D RMSE of the TRUE position over the metrics phase [m] (cap 5)",
-              "  + 0.02·mean‖τ/τmax‖² (actuator) or 0.02·mean(Δθ/0.03 rad)² of the attitude setpoint (attitude)",
-              "  + 2 (not completed) + 15 (flight raised)",
-              f"start: {'paper_as_printed.toml' if a.scenario.startswith('paper') else 'harness/tune.py START'}; "
-              f"plant seed: the scenario's run.seed; search seed {a.seed}; wall time {time.time() - t0:.0f} s"]
+    header = _header(a, modes, time.time() - t0)
     write_gains(out, results, header, a.scenario)
     print(f"wrote {out}")
     return 0

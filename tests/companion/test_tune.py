@@ -33,3 +33,29 @@ def test_draws_add_actuator_flights_on_spread_plants_not_the_campaigns():
         assert mode == DRAW_MODE and impair is None and seed == d["noise_seed"]
         assert sc.sitl["uncertainty"]["mass"] == d["mass"] and sc.sitl["disturbance"]["phase_s"] == d["disturbance_phase_s"]
     assert [p[2] for p in plan[:3]] == [CONDITIONS[k][0] for k in CONDITIONS]
+
+
+def test_modes_choose_the_flights_of_an_evaluation_and_reach_the_search(monkeypatch):
+    # GIVEN --modes attitude,attitude-impaired (an autopilot without actuator setpoints, PX4 >= v1.14)
+    # THEN every evaluation flies exactly those, and the file's header says how to regenerate it
+    import argparse
+
+    import harness.tune as tune
+    seen = []
+
+    def fake_cost(scenario, name, g, modes=(), duration=None, draws=(), seed=None):
+        seen.append(modes)
+        return {"cost": 1.0 + len(seen), "modes": {}}     # every proposal worse: rejected
+    monkeypatch.setattr(tune, "cost_of", fake_cost)
+    tune.tune_controller("px4_sih", "hgdo-nn-afsmc", 3, 1, log=lambda s: None, modes=("attitude", "attitude-impaired"))
+    assert seen and all(m == ("attitude", "attitude-impaired") for m in seen)
+    a = argparse.Namespace(scenario="px4_sih", budget=3, seed=1, duration=15.0, draws=0)
+    head = tune._header(a, ("attitude", "attitude-impaired"), 1.0)
+    assert "--duration 15 --modes attitude,attitude-impaired" in head[1]
+    assert "actuator mode" not in head[3] and "degraded link" in head[3]
+
+
+def test_unknown_mode_is_one_line_and_exit_2(capsys):
+    from harness.tune import main
+    assert main(["--modes", "attitude,hover", "--controllers", "rfbl"]) == 2
+    assert capsys.readouterr().err.strip().splitlines() == ["harness.tune: --modes takes actuator, attitude, attitude-impaired"]
