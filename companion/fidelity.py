@@ -49,10 +49,12 @@ SITL_START_TIMEOUT_S = 300.0    # s of wall time for the bundled SITL's first he
 SITL_STATE_TIMEOUT_S = 10.0
 
 
-def _fly_cmd(scenario: str, log: Path, js: Path, connect: str, realtime: bool) -> list[str]:
-    """``companion fly`` in attitude mode against ``connect`` (a lockstep SITL paces itself)."""
+def _fly_cmd(scenario: str, log: Path, js: Path, connect: str, realtime: bool, gains: str | None) -> list[str]:
+    """``companion fly`` in attitude mode against ``connect`` (a lockstep SITL paces itself), with
+    ``gains`` (name or path; None: the scenario's)."""
     cmd = [sys.executable, "-m", "companion", "fly", "--scenario", scenario, "--mode", "attitude",
            "--log", str(log), "--json", str(js), "--quiet", "--connect", connect]
+    cmd += ["--gains", gains] if gains else []
     return cmd + (["--realtime"] if realtime else ["--state-timeout", f"{SITL_STATE_TIMEOUT_S:g}"])
 
 
@@ -96,7 +98,7 @@ def _start_sitl(sc, seed: int | None, record: Path):
     return sitl, f"udpin:127.0.0.1:{port}"
 
 
-def _sitl_side(scenario: str, seed: int | None, work: Path) -> dict:
+def _sitl_side(scenario: str, seed: int | None, work: Path, gains: str | None = None) -> dict:
     """The bundled SITL in lockstep: the mission flight, then the probe (truth from its recordings)."""
     from companion.fidelity_data import attach_truth, spiral_from_recording
     from companion.fidelity_probe import fly_probe
@@ -108,7 +110,7 @@ def _sitl_side(scenario: str, seed: int | None, work: Path) -> dict:
     log, truth_log, probe_log = work / "sitl-mission.mcap", work / "sitl-mission-truth.mcap", work / "sitl-probe.mcap"
     sitl, url = _start_sitl(sc, seed, truth_log)
     try:
-        _run_fly(_fly_cmd(scenario, log, work / "sitl-mission.json", url, False), "our SITL")
+        _run_fly(_fly_cmd(scenario, log, work / "sitl-mission.json", url, False, gains), "our SITL")
     finally:
         sitl.stop()
     sitl, url = _start_sitl(sc, seed, probe_log)
@@ -124,7 +126,7 @@ def _sitl_side(scenario: str, seed: int | None, work: Path) -> dict:
         qq.append(euler_from_quat(d["q"]))        # NED/FRD, as the probe
     probe = attach_truth(res["probe"], np.array(tt), np.array(qq))
     return {"spiral": spiral_from_recording(log, truth_log), "probe": probe, "events": res["events"],
-            "meta": {"peer": "bundled SITL", "scenario": scenario, "clock": "lockstep"}}
+            "meta": {"peer": "bundled SITL", "scenario": scenario, "clock": "lockstep", "gains": gains}}
 
 
 def _px4_tools():
@@ -136,7 +138,7 @@ def _px4_tools():
     return px4sitl
 
 
-def _px4_side(px4_bin: str, scenario: str, work: Path) -> dict:
+def _px4_side(px4_bin: str, scenario: str, work: Path, gains: str | None = None) -> dict:
     """PX4 SIH in real time: the mission flight, then the probe on a fresh PX4 (truth: HIL_STATE_QUATERNION)."""
     from companion.fidelity_data import attach_truth, spiral_from_recording
     from companion.fidelity_probe import fly_probe
@@ -147,7 +149,7 @@ def _px4_side(px4_bin: str, scenario: str, work: Path) -> dict:
     try:
         with px.Px4Sitl(px4_bin, netns=ns, params=dict(px.DELIVERY_SIH_PARAMS)) as p:
             px.prepare(p)
-            _run_fly(p.wrap(_fly_cmd(scenario, log, work / "px4-mission.json", p.url, True)), "PX4 SIH")
+            _run_fly(p.wrap(_fly_cmd(scenario, log, work / "px4-mission.json", p.url, True, gains)), "PX4 SIH")
         with px.Px4Sitl(px4_bin, netns=ns, params=dict(px.DELIVERY_SIH_PARAMS)) as p:
             px.prepare(p)
             with px.in_netns(p.ns_name):
@@ -161,6 +163,7 @@ def _px4_side(px4_bin: str, scenario: str, work: Path) -> dict:
     probe = attach_truth(res["probe"], res["truth"]["t"], res["truth"]["euler"])
     return {"spiral": spiral_from_recording(log), "probe": probe, "events": res["events"],
             "meta": {"peer": "PX4 SIH", "px4_bin": str(px4_bin), "scenario": scenario, "clock": "real time",
+                     "gains": gains,
                      "sih_params": px.DELIVERY_SIH_PARAMS, "netns": ns}}
 
 
@@ -274,6 +277,9 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--seeds", type=cliargs.positive_int, default=1, metavar="N",
                     help="flights per side: our SITL on N seeds, PX4 N times with --peer px4; "
                          "figures are medians (default: %(default)s)")
+    ap.add_argument("--gains", default=None, metavar="NAME|PATH",
+                    help="the companion's gains on both sides (default: the scenario's; the bundled "
+                         "references were flown with those)")
     ap.add_argument("--json", dest="json_path", default=None, metavar="PATH",
                     help="write the comparison as JSON")
     ap.add_argument("--out", default=None, metavar="DIR", help="write PNG figures here")
@@ -290,6 +296,13 @@ def _default_scenario() -> str:
         return "delivery"
 
 
+def _scenario_gains(scenario: str) -> str:
+    """The gains name or path the scenario's ``[companion]`` table names."""
+    from companion.config import load_companion_config
+    from mavlink_defs.scenario import load_scenario
+    return load_companion_config(load_scenario(scenario)).gains
+
+
 def _seeds(scenario: str, seed: int | None, n: int) -> list[int]:
     """Our side's seeds: ``seed`` (default: the scenario's) and the next ``n - 1``."""
     from mavlink_defs.scenario import load_scenario
@@ -301,13 +314,18 @@ def _peer_sides(args, scenario: str, work: Path) -> list[dict]:
     """The PX4 side: ``--seeds`` live flights (each saved with ``--save-reference``), or the references."""
     from companion.fidelity_data import load_side, save_side
     if args.peer != "px4":
-        return [load_side(r) for r in (args.reference or REFERENCES)]
+        sides = [load_side(r) for r in (args.reference or REFERENCES)]
+        flown = {s["meta"].get("gains") or _scenario_gains(scenario) for s in sides}   # older files: the scenario's
+        if flown != {args.gains}:
+            raise CompanionError(f"the reference was flown with gains {', '.join(sorted(flown))}, not {args.gains}: "
+                                 "fly PX4 live (--peer px4) with these gains")
+        return sides
     if not args.px4_bin:
         raise CompanionError("--peer px4 needs --px4-bin PATH (or $PX4_SITL_BIN)")
     sides = []
     for i in range(args.seeds):
         (work / f"px4-{i}").mkdir()
-        sides.append(_px4_side(args.px4_bin, scenario, work / f"px4-{i}"))
+        sides.append(_px4_side(args.px4_bin, scenario, work / f"px4-{i}", args.gains))
         if args.save_reference:
             save_side(_numbered(Path(args.save_reference), i), sides[-1])
     return sides
@@ -323,6 +341,7 @@ def run(args) -> dict:
     flights per side the figures are medians (``companion.fidelity_runs``)."""
     from companion.fidelity_runs import median_metrics, spread
     scenario = args.scenario or _default_scenario()
+    args.gains = args.gains or _scenario_gains(scenario)
     seeds = _seeds(scenario, args.seed, args.seeds)
     with tempfile.TemporaryDirectory(prefix="fidelity-") as tmp:
         work = Path(tmp)
@@ -330,10 +349,11 @@ def run(args) -> dict:
         sitls = []
         for s in seeds:
             (work / f"sitl-{s}").mkdir()
-            sitls.append(_sitl_side(scenario, s, work / f"sitl-{s}"))
+            sitls.append(_sitl_side(scenario, s, work / f"sitl-{s}", args.gains))
     runs = {"peer": [side_metrics(p) for p in peers], "sitl": [side_metrics(s) for s in sitls]}
     res = compare(median_metrics(runs["peer"]), median_metrics(runs["sitl"]))
     res["scenario"] = scenario
+    res["gains"] = args.gains
     res["peer_source"] = "live" if args.peer else [str(r) for r in (args.reference or REFERENCES)]
     res["runs"] = {"peer": len(peers), "sitl_seeds": seeds}
     res["spread"] = {side: spread(v, SPREAD_KEYS) for side, v in runs.items()}

@@ -50,6 +50,7 @@ def test_fidelity_against_the_recorded_reference(tmp_path):
     assert res["peer"]["rmse"] == side_metrics(load_side(REFERENCE))["rmse"]
     # and our side is the median of seeds 7 and 8, each inside its min–max, which the two seeds open
     assert res["runs"] == {"peer": 2, "sitl_seeds": [7, 8]}
+    assert res["gains"] == "delivery"              # the scenario's, as the reference (no --gains)
     lo, hi = res["spread"]["sitl"]["rmse.truth.x"]
     assert lo < hi and res["sitl"]["rmse"]["truth"]["x"] == pytest.approx((lo + hi) / 2)
     assert res["spread"]["peer"]["rmse.truth.x"] == [res["peer"]["rmse"]["truth"]["x"]] * 2
@@ -75,3 +76,18 @@ def test_bad_reference_is_a_one_line_error(tmp_path):
     r = _cli("--reference", str(bad), "--scenario", "delivery", timeout=120)
     assert r.returncode == 1
     assert r.stderr.startswith("companion fidelity:") and "Traceback" not in r.stderr
+
+
+def test_gains_other_than_the_references_are_refused_in_one_line():
+    # the bundled references were flown with the scenario's gains: comparing other gains against
+    # them would compare two controllers, so only a live PX4 side may fly them
+    r = _cli("--gains", "paper", timeout=120)
+    assert r.returncode == 1 and "Traceback" not in r.stderr
+    assert r.stderr.strip() == ("companion fidelity: the reference was flown with gains delivery, not paper: "
+                                "fly PX4 live (--peer px4) with these gains")
+
+
+def test_gains_reach_both_sides_companion_command_line(tmp_path):
+    from companion.fidelity import _fly_cmd
+    cmd = _fly_cmd("px4_sih", tmp_path / "a.mcap", tmp_path / "a.json", "udpin:127.0.0.1:1", True, "px4_sih")
+    assert cmd[cmd.index("--gains") + 1] == "px4_sih" and "--realtime" in cmd
