@@ -5,8 +5,9 @@ scenario's nominal model and a spiral reference, beside the paper's Table 4 (MAT
 HGDO-NN-AFSMC 1.85 ms, RFBL 1.10 ms, NFTSMC 2.45 ms, as a ratio. A command, not a test.
 
 Also: the time of the very first step in this process (numba compiles the kernels or loads them
-from its cache then), and ``kernel_us``, the compiled kernels alone per step (the same calls with
-the arguments of a real step, replayed), i.e. the step without the Python glue around them.
+from its cache then), and ``kernel_us``, the compiled step kernel alone (``control.step.cascade_step``,
+the one call a step makes, with the arguments of a real step, replayed, dispatch included), i.e.
+the step without the Python glue around it.
 ``--json`` writes it all with ``compiled`` (``mavlink_defs.jit.COMPILED``); run it under
 ``HGDO_NO_JIT=1`` for the interpreted figures.
 """
@@ -74,15 +75,14 @@ def time_kernels(name: str, mode: str, n: int = 3000, vehicle: str = "paper", ga
                  ) -> dict[str, float]:
     """Median µs per call of each kernel a ``step`` of ``name`` calls (``jit.replay_kernel_calls``:
     the arguments of step 100 replayed); key ``"total"`` sums them."""
-    import importlib
-    mods = [importlib.import_module(f"companion.control.{m}") for m in ("afsmc", "rfbl", "nftsmc", "command_filter")]
     ctrl, states = _flight(name, mode, 101, vehicle, gains)
 
     def run() -> None:
         ctrl.reset(states[0][1])
         for t, s, r in states:
             ctrl.step(t, s, r)
-    return {k: v * US_PER_S for k, v in jit.replay_kernel_calls(run, mods, time.perf_counter, n).items()}
+    # the step's one kernel call is through the instance attribute ``_step_kernel``
+    return {k: v * US_PER_S for k, v in jit.replay_kernel_calls(run, [ctrl], time.perf_counter, n).items()}
 
 
 def measure(n: int, controllers: tuple[str, ...] | None = None, modes=("actuator", "attitude")) -> dict:

@@ -4,7 +4,9 @@
 loads the on-disk cache, later processes reuse it) or, when numba is missing or the environment
 sets ``HGDO_NO_JIT=1``, returns ``fn`` itself, so the same source runs interpreted (slower, same
 IEEE-754 arithmetic: no ``fastmath``). Kernels are small functions over float64 scalars and
-arrays; the classes that hold state call them.
+arrays; the classes that hold state call them. A step that chains several classes' kernels runs
+as one kernel over a few packed buffers (``pack_arrays``: the classes keep views of them; ``seg``:
+a kernel's view of one slot), since every argument of a compiled call costs about 0.15 µs.
 
 numba keys each kernel's cache on its own file only, so a kernel would keep a stale copy of a
 kernel it calls from another file after that file changed (harness.mutants edits such files).
@@ -25,8 +27,10 @@ from pathlib import Path
 from types import ModuleType
 from typing import Callable, Sequence, TypeVar
 
+import numpy as np
+
 __all__ = ["COMPILED", "njit", "kernels", "compile_stats", "replay_kernel_calls", "KERNEL_SOURCES",
-           "cache_dir"]
+           "cache_dir", "pack_arrays", "seg"]
 
 F = TypeVar("F", bound=Callable)
 
@@ -76,6 +80,31 @@ def njit(fn: F) -> F:
     return k
 
 
+def pack_arrays(owners: Sequence[tuple[object, str]]) -> tuple[np.ndarray, list[tuple[int, int]]]:
+    """Lay the float64 arrays ``getattr(obj, name)`` back to back in one buffer and rebind each
+    attribute to its view (same shape), so the objects and one compiled kernel share the state.
+
+    Returns (buffer, [(start, stop)] per array, in order): the rows of a kernel's layout table
+    (``seg``).
+    """
+    arrays = [np.asarray(getattr(o, n), dtype=np.float64) for o, n in owners]
+    rows, k = [], 0
+    for a in arrays:
+        rows.append((k, k + a.size))
+        k += a.size
+    buf = np.zeros(k)
+    for (o, n), a, (i, j) in zip(owners, arrays, rows):
+        buf[i:j] = a.ravel()
+        setattr(o, n, buf[i:j].reshape(a.shape))
+    return buf, rows
+
+
+@njit
+def seg(buf: np.ndarray, L: np.ndarray, i: int) -> np.ndarray:
+    """Row ``i`` of layout table ``L`` (k, 2) as a view of ``buf`` (``pack_arrays``)."""
+    return buf[L[i, 0]:L[i, 1]]
+
+
 def kernels() -> dict[str, Callable]:
     """Every kernel declared so far (imported modules only), by ``module.name``."""
     return dict(_KERNELS)
@@ -99,9 +128,10 @@ def compile_stats() -> dict[str, dict[str, int]]:
     return out
 
 
-def replay_kernel_calls(run: Callable[[], None], modules: Sequence[ModuleType], clock: Callable[[], float],
+def replay_kernel_calls(run: Callable[[], None], modules: Sequence[ModuleType | object], clock: Callable[[], float],
                         calls: int = 2000, batch: int = 50) -> dict[str, float]:
-    """Median time [s] per call of each kernel that ``run()`` calls by a global of ``modules``.
+    """Median time [s] per call of each kernel that ``run()`` calls by a global of ``modules``
+    (or by an attribute of any object given there, e.g. a controller's ``_step_kernel``).
 
     ``run`` is executed once with those globals wrapped to record each kernel's last arguments;
     then every recorded call is replayed ``calls`` times in batches of ``batch`` and timed with

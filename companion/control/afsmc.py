@@ -22,14 +22,17 @@ import math
 import numpy as np
 
 from companion.config import AFSMCGains
-from companion.control.cascade_controller import CascadeController
-from companion.control.base import Limits, NominalModel, State, ref_pva
+from companion.control.cascade_controller import (
+    LAW_AFSMC, N_SLOTS, O_B1, O_C1, O_D1, O_S1, CascadeController, report_law,
+)
+from companion.control.base import Limits, NominalModel, State, seg
 from companion.control.fractional import FractionalIntegral, fractional_step
 from companion.control.hgdo import HGDO, hgdo_advance, hgdo_estimate
 from companion.control.rbf import RBFLayer, rbf_chi_sq
 from mavlink_defs.jit import njit
 
-__all__ = ["HGDONNAFSMC", "AFSMCGains", "afsmc_position_law", "afsmc_attitude_law", "afsmc_applied"]
+__all__ = ["HGDONNAFSMC", "AFSMCGains", "afsmc_position_law", "afsmc_attitude_law", "afsmc_applied",
+           "afsmc_position", "afsmc_attitude", "afsmc_feed"]
 
 # gains vector of ``afsmc_position_law`` (``HGDONNAFSMC._g1``)
 _P_V1, _P_K1, _P_K1H, _P_G1, _P_FRAC, _P_HGDO, _P_NN, _P_ERR, _P_LIT, _P_M0, _P_G, _P_C, _P_AB, _P_TWO = \
@@ -37,6 +40,14 @@ _P_V1, _P_K1, _P_K1H, _P_G1, _P_FRAC, _P_HGDO, _P_NN, _P_ERR, _P_LIT, _P_M0, _P_
 # gains vector of ``afsmc_attitude_law`` (``HGDONNAFSMC._g2``)
 _A_V2, _A_K2, _A_G2, _A_FRAC, _A_HGDO, _A_NN, _A_ERR, _A_LIT, _A_J, _A_Z, _A_C, _A_AB, _A_TWO = \
     0, 1, 2, 3, 4, 5, 6, 7, 8, 11, 14, 17, 19
+# Slots of the controller's buffers (``cascade_controller`` module doc), per channel c = 0
+# (translational), 1 (rotational): state X: ξ, d̂, fractional ys and mem, RBF scratch, law output;
+# constants P: gains, fractional (K, pole, 1/h), HGDO (a, b, 1/ε̃), Tustin af, bf, RBF params, cj, cj2.
+_XI, _D, _YS, _MEM, _WORK, _OUT = range(6)
+_G, _FC, _HC, _AF, _BF, _RC, _CJ, _CJ2 = range(8)
+_SX = N_SLOTS                    # channel c's X slot k: _SX + 6 c + k
+_S_BETA = N_SLOTS + 12           # (β̂1, β̂2)
+_SP = N_SLOTS + 13               # channel c's P slot k: _SP + 8 c + k
 # Both vectors end with 2.0, read at run time as the exponent of eq. 32's squares: CPython's x ** 2
 # calls libm pow(), which differs from x·x in the last bit for some x; a literal 2 would let LLVM
 # rewrite pow(x, 2) as x·x and change the numbers.
@@ -199,6 +210,62 @@ def afsmc_applied(v: tuple, eta_dot: tuple, bz: tuple, thrust: float, torque: tu
                      kbar[0] + torque[0] / J[0], kbar[1] + torque[1] / J[1], kbar[2] + torque[2] / J[2])
 
 
+@njit
+def _channel_state(c: int, X: np.ndarray, P: np.ndarray, L: np.ndarray) -> tuple:
+    """Channel ``c``'s law arguments after β̂, in the laws' order: (ys, mem, af, bf, fc, ξ, 1/ε̃, d̂,
+    RBF params, cj, cj2, scratch, out), views of ``X`` and ``P``."""
+    x, p = _SX + 6 * c, _SP + 8 * c
+    m = L[p + _AF, 1] - L[p + _AF, 0]
+    return (seg(X, L, x + _YS).reshape((3, m)), seg(X, L, x + _MEM), seg(P, L, p + _AF), seg(P, L, p + _BF),
+            seg(P, L, p + _FC), seg(X, L, x + _XI), seg(P, L, p + _HC)[2], seg(X, L, x + _D),
+            seg(P, L, p + _RC), seg(P, L, p + _CJ), seg(P, L, p + _CJ2), seg(X, L, x + _WORK),
+            seg(X, L, x + _OUT))
+
+
+@njit
+def _report(c: int, beta: float, out: np.ndarray, o: np.ndarray) -> tuple:
+    """Channel ``c``'s s, d̂, β̂, ‖χ‖² into the step output ``o``; returns the law's u (3 floats)."""
+    for i in range(3):
+        o[O_D1 + 3 * c + i] = out[6 + i]
+    o[O_B1 + c] = beta
+    o[O_C1 + c] = out[9]
+    return report_law(out, o, O_S1 + 3 * c)
+
+
+@njit
+def afsmc_position(p: tuple, v: tuple, rp: np.ndarray, rv: np.ndarray, ra: np.ndarray, X: np.ndarray,
+                   P: np.ndarray, L: np.ndarray, o: np.ndarray) -> tuple:
+    """``afsmc_position_law`` on the controller's buffers: u_tr [N] ENU; β̂1 updated in ``X``."""
+    ys, mem, af, bf, fc, xi, hk, dh, rc, cj, cj2, work, out = _channel_state(0, X, P, L)
+    beta = seg(X, L, _S_BETA)
+    beta[0] = afsmc_position_law(p, v, rp, rv, ra, seg(P, L, _SP + _G), beta[0], ys, mem, af, bf, fc, xi, hk,
+                                 dh, rc, cj, cj2, work, out)
+    return _report(0, beta[0], out, o)
+
+
+@njit
+def afsmc_attitude(eta: tuple, eta_dot: tuple, eta_d: tuple, eta_d_dot: tuple, eta_d_ddot: tuple,
+                   X: np.ndarray, P: np.ndarray, L: np.ndarray, o: np.ndarray) -> tuple:
+    """``afsmc_attitude_law`` on the controller's buffers: u_r [N·m] FLU; β̂2 updated in ``X``."""
+    ys, mem, af, bf, fc, xi, hk, dh, rc, cj, cj2, work, out = _channel_state(1, X, P, L)
+    beta = seg(X, L, _S_BETA)
+    beta[1] = afsmc_attitude_law(eta, eta_dot, eta_d, eta_d_dot, eta_d_ddot, seg(P, L, _SP + 8 + _G), beta[1],
+                                 ys, mem, af, bf, fc, xi, hk, dh, rc, cj, cj2, work, out)
+    return _report(1, beta[1], out, o)
+
+
+@njit
+def afsmc_feed(v: tuple, eta_dot: tuple, q: np.ndarray, thrust: float, torque: tuple, has_torque: bool,
+               X: np.ndarray, P: np.ndarray, L: np.ndarray) -> None:
+    """``afsmc_applied`` on the controller's buffers; ``q`` (4,) the measured attitude (w, x, y, z)."""
+    qw, qx, qy, qz = q[0], q[1], q[2], q[3]
+    bz = (2.0 * (qx * qz + qw * qy), 2.0 * (qy * qz - qw * qx), 1.0 - 2.0 * (qx * qx + qy * qy))
+    G1, G2 = seg(P, L, _SP + _G), seg(P, L, _SP + 8 + _G)
+    afsmc_applied(v, eta_dot, bz, thrust, torque, has_torque, G1[_P_M0], G1[_P_G],
+                  (G2[_A_J], G2[_A_J + 1], G2[_A_J + 2]), seg(X, L, _SX + 6 + _OUT)[10:13],
+                  seg(X, L, _SX + _XI), seg(P, L, _SP + _HC), seg(X, L, _SX + 6 + _XI), seg(P, L, _SP + 8 + _HC))
+
+
 class HGDONNAFSMC(CascadeController):
     """HGDO-NN-AFSMC position and attitude controller, eqs. (29)–(35), with the eq. 49–51 cascade.
 
@@ -241,6 +308,10 @@ class HGDONNAFSMC(CascadeController):
     fades as the vehicle climbs (‖Ω‖ grows with altitude) and the NN term then does nothing.
     """
 
+    _LAW = LAW_AFSMC
+    _KEYS_POS = ("s1", "d_hat1", "beta_hat1", "chi_sq1")
+    _KEYS_ATT = ("s2", "d_hat2", "beta_hat2", "chi_sq2")
+
     def __init__(self, model: NominalModel, gains: AFSMCGains, limits: Limits, mode: str = "actuator",
                  rate_hz: float = 500.0, *, literal: bool = False, spread: bool = False,
                  name: str = "hgdo-nn-afsmc") -> None:
@@ -256,7 +327,6 @@ class HGDONNAFSMC(CascadeController):
         sp = gains.spread if (spread or gains.spread_centres) else 0.0
         self.rbf1 = RBFLayer(gains.n_neurons, gains.width, gains.centre, sp)
         self.rbf2 = RBFLayer(gains.n_neurons, gains.width, gains.centre, sp)
-        self.beta_hat1 = self.beta_hat2 = gains.beta_hat0
         self._bind_gains(gains, model)
 
     def _bind_gains(self, gains: AFSMCGains, model: NominalModel) -> None:
@@ -275,7 +345,29 @@ class HGDONNAFSMC(CascadeController):
         self._fc2 = np.array([self.frac2._K, self.frac2._alp, 1.0 / self.frac2.h])
         self._hc1 = np.array([self.hgdo1.a, self.hgdo1.b, self.hgdo1.inv_eps_t])
         self._hc2 = np.array([self.hgdo2.a, self.hgdo2.b, self.hgdo2.inv_eps_t])
+        self._bind_state(gains)
+
+    def _bind_state(self, gains: AFSMCGains) -> None:
+        """The law's state and constants into the controller's buffers (slots ``_SX``, ``_SP``)."""
         self._out1, self._out2 = np.zeros(10), np.zeros(13)
+        self._beta = np.array([gains.beta_hat0, gains.beta_hat0])
+        xo, po = [], []
+        for hg, fr, rb, out in ((self.hgdo1, self.frac1, self.rbf1, "_out1"), (self.hgdo2, self.frac2, self.rbf2, "_out2")):
+            xo += [(hg, "xi"), (hg, "d"), (fr, "ys"), (fr, "mem"), (rb, "work"), (self, out)]
+        for k, (fr, rb) in enumerate(((self.frac1, self.rbf1), (self.frac2, self.rbf2))):
+            po += [(self, f"_g{k + 1}"), (self, f"_fc{k + 1}"), (self, f"_hc{k + 1}"), (fr, "af"), (fr, "bf"),
+                   (rb, "params"), (rb, "cj"), (rb, "cj2")]
+        self._bind(xo + [(self, "_beta")], po)
+
+    @property
+    def beta_hat1(self) -> float:
+        """β̂1, the translational adaptive gain (eq. 35)."""
+        return float(self._beta[0])
+
+    @property
+    def beta_hat2(self) -> float:
+        """β̂2, the rotational adaptive gain (eq. 35)."""
+        return float(self._beta[1])
 
     def _reset_laws(self, state: State, eta_dot) -> None:
         v = state.v
@@ -283,40 +375,9 @@ class HGDONNAFSMC(CascadeController):
         self.hgdo2.reset(eta_dot)
         self.frac1.reset()
         self.frac2.reset()
-        self.beta_hat1 = self.beta_hat2 = self.gains.beta_hat0
+        self._beta[:] = self.gains.beta_hat0
 
     def _on_ground(self, state: State, eta_dot) -> None:
         # PX4-style: while landed the ground reaction is not a disturbance to learn and the
         # attitude cannot move; observers and fractional memories restart at lift-off
         self._reset_laws(state, eta_dot)
-
-    def _position_law(self, p, v, ref, ix):
-        f, r, o = self.frac1, self.rbf1, self._out1
-        self.beta_hat1 = float(afsmc_position_law(
-            p, v, *ref_pva(ref), self._g1,
-            self.beta_hat1, f.ys, f.mem, f.af, f.bf, self._fc1, self.hgdo1.xi, self.hgdo1.inv_eps_t,
-            self.hgdo1.d, r.params, r.cj, r.cj2, r.work, o))
-        ix["s1"] = o[3:6].copy()
-        ix["d_hat1"] = o[6:9].copy()
-        ix["beta_hat1"] = self.beta_hat1
-        ix["chi_sq1"] = float(o[9])
-        return float(o[0]), float(o[1]), float(o[2])
-
-    def _attitude_law(self, eta, eta_dot, eta_d, eta_d_dot, eta_d_ddot, ix):
-        f, r, o = self.frac2, self.rbf2, self._out2
-        self.beta_hat2 = float(afsmc_attitude_law(
-            tuple(eta), tuple(eta_dot), tuple(eta_d), tuple(eta_d_dot), tuple(eta_d_ddot), self._g2,
-            self.beta_hat2, f.ys, f.mem, f.af, f.bf, self._fc2, self.hgdo2.xi, self.hgdo2.inv_eps_t,
-            self.hgdo2.d, r.params, r.cj, r.cj2, r.work, o))
-        ix["s2"] = o[3:6].copy()
-        ix["d_hat2"] = o[6:9].copy()
-        ix["beta_hat2"] = self.beta_hat2
-        ix["chi_sq2"] = float(o[9])
-        return float(o[0]), float(o[1]), float(o[2])
-
-    def _applied(self, v, eta_dot, bz, thrust, torque):
-        # HGDO fed the applied input (eq. 18), see ``afsmc_applied``
-        has = torque is not None
-        afsmc_applied(tuple(v), tuple(eta_dot), tuple(bz), float(thrust), tuple(torque) if has else (0.0, 0.0, 0.0),
-                      has, self.m0, self.g, self.J0, self._out2[10:13], self.hgdo1.xi, self._hc1,
-                      self.hgdo2.xi, self._hc2)

@@ -12,17 +12,18 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Mapping, Protocol, runtime_checkable
+from typing import Iterator, Mapping, Protocol, Sequence, runtime_checkable
 
 import numpy as np
 from numpy.typing import NDArray
 
 from companion.types import AttitudeCommand, Reference, State, WrenchCommand
 from mavlink_defs.constants import STANDARD_GRAVITY
+from mavlink_defs.jit import njit, pack_arrays, seg
 
 __all__ = ["Controller", "StepResult", "Limits", "NominalModel", "GRAVITY", "MODES",
-           "euler_rates_from_body_rates", "body_rates_from_euler_rates", "wrap_pi", "ref_pva",
-           "law_output"]
+           "euler_rates_from_body_rates", "body_rates_from_euler_rates", "wrap_pi", "Internals",
+           "pack_arrays", "seg"]   # pack_arrays, seg: re-exported from mavlink_defs.jit
 
 GRAVITY = STANDARD_GRAVITY   # [m/s²] model g; Table 2 prints 9.81 (0.03 % more)
 MODES = ("actuator", "attitude")
@@ -126,11 +127,13 @@ class Controller(Protocol):
         ...
 
 
+@njit
 def wrap_pi(a: float) -> float:
     """Angle wrapped to [−π, π) [rad]."""
     return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
+@njit
 def euler_rates_from_body_rates(roll: float, pitch: float, p: float, q: float, r: float
                                 ) -> tuple[float, float, float]:
     """(ρ̇, χ̇, η̇) [rad/s] of intrinsic Z-Y-X Euler angles from FLU body rates (p, q, r) [rad/s].
@@ -150,6 +153,7 @@ def euler_rates_from_body_rates(roll: float, pitch: float, p: float, q: float, r
             (sr * q + cr * r) / cp)
 
 
+@njit
 def body_rates_from_euler_rates(roll: float, pitch: float, roll_dot: float, pitch_dot: float,
                                 yaw_dot: float) -> tuple[float, float, float]:
     """FLU body rates (p, q, r) [rad/s] from Z-Y-X Euler rates: ω = W(η) η̇."""
@@ -160,13 +164,27 @@ def body_rates_from_euler_rates(roll: float, pitch: float, roll_dot: float, pitc
             -sr * pitch_dot + cr * cp * yaw_dot)
 
 
-def ref_pva(ref: Reference) -> tuple[NDArray, NDArray, NDArray]:
-    """(ω_d [m], ω̇_d [m/s], ω̈_d [m/s²]) of ``ref`` as (3,) float64 arrays, the laws' kernel inputs."""
-    f64 = np.float64
-    return np.asarray(ref.p, f64), np.asarray(ref.v, f64), np.asarray(ref.a, f64)
+class Internals(Mapping):
+    """``StepResult.internals`` as views of one step's output buffer (no per-key copies).
 
+    ``keys`` maps each name to (start, stop) in ``buf``; stop 0 marks a scalar (returned as a
+    float). The buffer is new every step, so the values never change after the step returned.
+    """
 
-def law_output(out: NDArray, ix: dict, key: str) -> tuple[float, float, float]:
-    """A law kernel's ``out`` = (u (3), s (3), …): records s as ``ix[key]``, returns u as floats."""
-    ix[key] = out[3:6].copy()
-    return float(out[0]), float(out[1]), float(out[2])
+    __slots__ = ("_buf", "_keys")
+
+    def __init__(self, buf: NDArray, keys: Mapping[str, tuple[int, int]]) -> None:
+        self._buf, self._keys = buf, keys
+
+    def __getitem__(self, key: str) -> float | NDArray:
+        a, b = self._keys[key]
+        return self._buf[a:b] if b else float(self._buf[a])
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._keys)
+
+    def __len__(self) -> int:
+        return len(self._keys)
+
+    def __reduce__(self):          # pickles as the plain dict it stands for
+        return dict, (dict(self.items()),)

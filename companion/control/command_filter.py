@@ -65,6 +65,7 @@ class CommandFilter:
         # x⁺ = Ad[0,0] x + Ad[0,1] v + Ad[0,2] u ; v⁺ likewise
         self._m = np.array([Ad[0, 0], Ad[0, 1], Ad[0, 2], Ad[1, 0], Ad[1, 1], Ad[1, 2]], dtype=float)
         self._w2, self._2zw = wn * wn, 2.0 * zeta * wn
+        self.params = np.array([self._w2, self._2zw])     # (ωn², 2ζωn) for a caller's kernel
         self.x = np.zeros(n)
         self.v = np.zeros(n)
         self.wrap = tuple(wrap) if wrap is not None else (False,) * n

@@ -148,12 +148,18 @@ class FractionalIntegral:
         self.z, self.p, self.r = z, p, r
 
     def reset(self, x0: ArrayLike | None = None) -> None:
-        """Zero memory: the integral starts at t = 0 (RL lower terminal); ``x0`` is ignored."""
-        self.ys = np.zeros((self.n, len(self._af)))
-        self.mem = np.zeros(3 * self.n + 1)
+        """Zero memory: the integral starts at t = 0 (RL lower terminal); ``x0`` is ignored.
+
+        In place once allocated: a controller's step kernel may hold views of ``ys`` and ``mem``.
+        """
+        if not hasattr(self, "ys"):
+            self.ys = np.zeros((self.n, len(self._af)))
+            self.mem = np.zeros(3 * self.n + 1)
+            self._integ = np.zeros(self.n)
+            self._deriv = np.zeros(self.n)
+        self.ys[:] = 0.0
+        self.mem[:] = 0.0
         self.mem[3 * self.n] = 1.0
-        self._integ = np.zeros(self.n)
-        self._deriv = np.zeros(self.n)
 
     def step_f(self, x) -> tuple[list[float], list[float]]:
         """``step`` on a float sequence (n,) → (D^(λ−1) x, D^λ x) as lists."""

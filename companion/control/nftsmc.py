@@ -17,8 +17,8 @@ import math
 import numpy as np
 
 from companion.config import NFTSMCGains
-from companion.control.cascade_controller import CascadeController
-from companion.control.base import Limits, NominalModel, State, law_output, ref_pva
+from companion.control.cascade_controller import LAW_NFTSMC, CascadeController
+from companion.control.base import Limits, NominalModel
 from mavlink_defs.jit import njit
 
 __all__ = ["NFTSMC", "NFTSMCGains", "nftsmc_accel", "nftsmc_position_law", "nftsmc_attitude_law"]
@@ -95,6 +95,8 @@ class NFTSMC(CascadeController):
     boundary-layer implementation that avoids the law's singular gain at ė = 0.
     """
 
+    _LAW = LAW_NFTSMC
+
     def __init__(self, model: NominalModel, gains: NFTSMCGains, limits: Limits, mode: str = "actuator",
                  rate_hz: float = 500.0, *, name: str = "nftsmc") -> None:
         super().__init__(name, model, limits, mode, rate_hz, gains.filter_wn, gains.filter_zeta)
@@ -109,15 +111,4 @@ class NFTSMC(CascadeController):
         self._g2 = np.array([G.alpha_att, G.beta_att, G.gamma_att, G.pq_att, G.kreach_att, G.klin_att,
                              1.0 / G.phi_att, *self.J0, *self._zeta_gyro, *model.drag_rotational], dtype=float)
         self._out = np.zeros(6)
-
-    def _reset_laws(self, state: State, eta_dot) -> None:
-        pass
-
-    def _position_law(self, p, v, ref, ix):
-        nftsmc_position_law(p, v, *ref_pva(ref), self._g1, self._out)
-        return law_output(self._out, ix, "s1")
-
-    def _attitude_law(self, eta, eta_dot, eta_d, eta_d_dot, eta_d_ddot, ix):
-        nftsmc_attitude_law(tuple(eta), tuple(eta_dot), tuple(eta_d), tuple(eta_d_dot), tuple(eta_d_ddot),
-                            self._g2, self._out)
-        return law_output(self._out, ix, "s2")
+        self._bind([(self, "_out")], [(self, "_g1"), (self, "_g2")])
