@@ -36,7 +36,7 @@ F = TypeVar("F", bound=Callable)
 
 # files and folders (relative to the project root) that hold kernels or code kernels call
 KERNEL_SOURCES = ("mavlink_defs/jit.py", "sitl/plant", "sitl/actuators", "sitl/environment", "sitl/sensors.py",
-                  "companion/control")
+                  "sitl/vehicle.py", "companion/control")
 _ROOT = Path(__file__).resolve().parents[1]
 
 

@@ -8,8 +8,9 @@ then the median over repeats, since these machines are shared. Also printed: ``e
 SITL runner calls every tick), and the paper vehicle's step for comparison.
 
 ``kernel`` is the compiled kernels alone per tick (``mavlink_defs.jit.replay_kernel_calls``:
-the plant, motor, wrench, power, battery and sensor kernels with the arguments of a real tick,
-replayed), i.e. the step without the Python glue of ``SimVehicle``; ``first`` the very first
+``vehicle.vehicle_tick`` — actuators, rigid body, battery in one call — and the sensor kernels,
+with the arguments of a real tick, replayed, dispatch included), i.e. the tick without the Python
+glue of ``SimVehicle``; ``first`` the very first
 step in this process (kernel compilation or cache load). Run under ``HGDO_NO_JIT=1`` for the
 interpreted figures; ``--json`` records ``compiled``.
 """
@@ -89,7 +90,7 @@ def _time_steps(v: SimVehicle, n: int) -> tuple[list, list]:
 def _time_kernels(name: str, seed: int) -> dict[str, float]:
     """Median µs per call of each kernel one tick of ``name`` calls (the 200th tick, replayed)."""
     import importlib
-    mods = [importlib.import_module(m) for m in ("sitl.plant.rigid_body", "sitl.plant.paper_model",
+    mods = [importlib.import_module(m) for m in ("sitl.vehicle", "sitl.plant.rigid_body", "sitl.plant.paper_model",
                                                   "sitl.actuators.motor", "sitl.actuators.chain",
                                                   "sitl.actuators.battery", "sitl.sensors")]
     v = _vehicle(name, seed)

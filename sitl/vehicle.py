@@ -21,18 +21,82 @@ import numpy as np
 
 from mavlink_defs import frames, geometry
 from mavlink_defs.config import ConfigError
-from sitl.actuators.chain import EscMotorChain
-from sitl.actuators.ideal import IdealActuators
+from mavlink_defs.jit import njit, pack_arrays, seg
+from sitl.actuators import chain, ideal
+from sitl.actuators.chain import EscMotorChain, chain_after_step, chain_update
+from sitl.actuators.ideal import IdealActuators, ideal_update
 from sitl.config import SitlConfig, load_sitl_config
 from sitl.environment.disturbances import PaperDisturbance
 from sitl.environment.wind import WindModel
 from mavlink_defs.constants import STANDARD_GRAVITY
 from sitl.plant.base import euler_from_q_f, rotate_inv_f
-from sitl.plant.paper_model import EulerModel
-from sitl.plant.rigid_body import QuadRigidBody
+from sitl.plant.paper_model import EulerModel, euler_advance
+from sitl.plant.rigid_body import QuadRigidBody, quat_advance
 from sitl.sensors import Estimate, SensorModel
 
-__all__ = ["SimVehicle", "Estimate", "warm_kernels"]
+__all__ = ["SimVehicle", "Estimate", "warm_kernels", "clean_commands", "plant_tick", "vehicle_tick"]
+
+# The vehicle's slots in its packed buffers, from ``b`` = ``chain.N_SLOTS`` or ``ideal.N_SLOTS``
+# (after the actuators' slots): state X: plant x, x before the last step, plant input scratch,
+# plant flags (on_ground,), (x_prev valid,), cleaned motor commands; constants P: plant constants,
+# (ground, friction).
+V_X, V_XPREV, V_U, V_OG, V_VF, V_CMD, V_C, V_GF = range(8)
+
+
+@njit
+def clean_commands(u: tuple, clip: bool, out: np.ndarray) -> None:
+    """Motor commands ``u`` (n floats) into ``out`` (n,): clipped to 0..1 when ``clip``; any
+    non-finite entry makes every command 0 (NaN fails every comparison, ±inf the range test)."""
+    ok = True
+    for i in range(len(u)):
+        if not -1e300 < u[i] < 1e300:
+            ok = False
+    for i in range(len(u)):
+        x = u[i] if ok else 0.0
+        if clip:
+            x = 0.0 if x < 0.0 else (1.0 if x > 1.0 else x)
+        out[i] = x
+
+
+@njit
+def plant_tick(b: int, quat: bool, held: bool, t: float, dt: float, thrust: float, tx: float, ty: float,
+               tz: float, hz: float, wn: float, we: float, wd: float, X: np.ndarray, P: np.ndarray,
+               L: np.ndarray) -> None:
+    """One rigid-body step from ``t`` [s] with the wrench (FRD) and wind NED held (``Plant.step``),
+    keeping the state before it for the specific force; nothing while ``held``."""
+    vf = seg(X, L, b + V_VF)
+    if held:
+        vf[0] = 0.0
+        return
+    x = seg(X, L, b + V_X)
+    xp = seg(X, L, b + V_XPREV)
+    for i in range(x.shape[0]):
+        xp[i] = x[i]
+    vf[0] = 1.0
+    u, c, gf, og = seg(X, L, b + V_U), seg(P, L, b + V_C), seg(P, L, b + V_GF), seg(X, L, b + V_OG)
+    if quat:
+        quat_advance(t, dt, x, u, c, gf, og, thrust, tx, ty, tz, hz, wn, we, wd)
+    else:
+        euler_advance(t, dt, x, u, c, gf, og, thrust, tx, ty, tz, hz, wn, we, wd)
+
+
+@njit
+def vehicle_tick(is_ideal: bool, u: tuple, armed: bool, n: int, quat: bool, held: bool, t: float, dt: float,
+                 wn: float, we: float, wd: float, X: np.ndarray, P: np.ndarray, L: np.ndarray) -> None:
+    """``SimVehicle.step`` at physics step ``n`` (time ``t`` [s], wind NED held): commands cleaned,
+    actuators (ideal, or ESC → motors → rotors), rigid body, battery (esc_motor)."""
+    b = ideal.N_SLOTS if is_ideal else chain.N_SLOTS
+    cmd = seg(X, L, b + V_CMD)
+    clean_commands(u, not is_ideal, cmd)
+    if is_ideal:
+        ideal_update(cmd, armed, X, P, L)
+        st, k = seg(X, L, ideal.S_ST), 0
+    else:
+        chain_update(cmd, armed, n, X, P, L)
+        st, k = seg(X, L, chain.S_ST), 1
+    plant_tick(b, quat, held, t, dt, st[k], st[k + 1], st[k + 2], st[k + 3], st[k + 4], wn, we, wd, X, P, L)
+    if not is_ideal:
+        chain_after_step(dt, X, P, L)
 
 
 class _NoBattery:
@@ -45,18 +109,13 @@ class _NoBattery:
         return None
 
 
-def _clean(cmd: Sequence[float], n: int, clip: bool) -> tuple[float, ...]:
-    """Motor commands as n finite floats (0..1 when ``clip``); anything else → all zero."""
+def _as_floats(cmd: Sequence[float], n: int) -> tuple[float, ...]:
+    """Motor commands as a tuple of n floats; anything else → all zero (``clean_commands`` does the rest)."""
     try:
-        u = [float(c) for c in cmd]
+        u = tuple(map(float, cmd))
     except (TypeError, ValueError):
         return (0.0,) * n
-    # NaN fails every comparison, ±inf fails the finite-range test: either zeroes the command
-    if len(u) != n or not all(-1e300 < x < 1e300 for x in u):
-        return (0.0,) * n
-    if clip:
-        return tuple(0.0 if x < 0.0 else (1.0 if x > 1.0 else x) for x in u)
-    return tuple(u)
+    return u if len(u) == n else (0.0,) * n
 
 
 class SimVehicle:
@@ -128,7 +187,23 @@ class SimVehicle:
 
         self._build_actuators(scenario, cfg)
         self._quat = isinstance(self.plant, QuadRigidBody)
-        self._x_prev = None                 # plant state before the last step (None: none / held)
+        self._bind()
+
+    def _bind(self) -> None:
+        """Pack the plant's (and the esc_motor chain's) arrays into ``_X``, ``_P``, ``_L`` (slots
+        ``V_*`` from ``_b``), the buffers of ``esc_motor_tick`` / ``plant_tick``."""
+        pl = self.plant
+        self._xprev = pl.x.copy()          # plant state before the last step (``_vflags[0]``: valid)
+        self._vflags = np.zeros(1)
+        self._cmd = np.zeros(self.n_rotors)
+        xo = [(pl, "x"), (self, "_xprev"), (pl, "_u"), (pl, "flags"), (self, "_vflags"), (self, "_cmd")]
+        po = [(pl, "_params"), (pl, "_gf")]
+        act = self.act
+        X, rx = pack_arrays(act.owners_x() + xo)
+        P, rp = pack_arrays(act.owners_p() + po)
+        act.bind(X, rx, P, rp)
+        self._b = ideal.N_SLOTS if self.ideal else chain.N_SLOTS
+        self._X, self._P, self._L = act.X, act.P, act.L
 
     def _build_actuators(self, scenario, cfg: SitlConfig) -> None:
         """The actuator path of ``vehicle.actuators`` on the true rotors, the battery, the failure event."""
@@ -161,16 +236,17 @@ class SimVehicle:
         unclipped. Any non-finite entry, or the wrong count, makes every command 0. Disarmed:
         zero wrench (ideal) or rotors spinning down to 0 (esc_motor).
         """
-        u = _clean(motor_cmd, self.n_rotors, not self.ideal)
+        u = _as_floats(motor_cmd, self.n_rotors)
         act = self.act
-        armed = bool(armed)
-        if self.ideal:
-            act.update(u, armed)
-        else:
-            if self._fail_t >= 0.0 and self.t >= self._fail_t and not act.failed:
-                act.fail_motor(self._fail_index)     # scenario event: one motor's thrust to zero
-            act.update(u, armed, self._n)
-        self._advance(act.thrust, act.tx, act.ty, act.tz, act.h_rotor)
+        if not self.ideal and self._fail_t >= 0.0 and self.t >= self._fail_t and not act.failed:
+            act.fail_motor(self._fail_index)     # scenario event: one motor's thrust to zero
+        wn, we, wd = self.wind.ned
+        vehicle_tick(self.ideal, u, bool(armed), self._n, self._quat, self._held, self.t, self.dt, wn, we, wd,
+                     self._X, self._P, self._L)
+        self.wind.step()
+        n = self._n + 1
+        self._n = n
+        self.t = n * self.dt
 
     def step_wrench(self, thrust: float, torque_frd) -> None:
         """Test API: apply thrust [N] along body −z and torque [N·m] FRD for one ``dt`` (no actuators)."""
@@ -188,14 +264,9 @@ class SimVehicle:
 
     def _advance(self, T: float, tx: float, ty: float, tz: float, hz: float) -> None:
         dt = self.dt
-        plant = self.plant
-        if not self._held:
-            x = plant.x
-            self._x_prev = x          # for the specific force (finite difference of v over the step)
-            wn, we, wd = self.wind.ned
-            plant.step(self.t, dt, T, tx, ty, tz, hz, wn, we, wd)
-        else:
-            self._x_prev = None
+        wn, we, wd = self.wind.ned
+        plant_tick(self._b, self._quat, self._held, self.t, dt, T, tx, ty, tz, hz, wn, we, wd, self._X, self._P,
+                   self._L)
         self.wind.step()
         if not self.ideal:
             self.act.after_step(dt)
@@ -206,11 +277,10 @@ class SimVehicle:
     # ---------------------------------------------------------------- outputs
     def _specific_force_frd(self, q) -> tuple[float, float, float]:
         """Specific force FRD [m/s²]: R(q)ᵀ (v̄̇ − g), v̄̇ the mean acceleration over the last step."""
-        x0 = self._x_prev
-        if x0 is None or self.plant.on_ground:
+        if not self._vflags[0] or self.plant.on_ground:
             an = ae = ad = 0.0
         else:
-            x1 = self.plant.x
+            x0, x1 = self._xprev.tolist(), self.plant.x.tolist()
             idt = 1.0 / self.dt
             if self._quat:
                 an, ae, ad = (x1[3] - x0[3]) * idt, (x1[4] - x0[4]) * idt, (x1[5] - x0[5]) * idt

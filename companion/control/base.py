@@ -12,9 +12,8 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Iterator, Mapping, Protocol, Sequence, runtime_checkable
+from typing import Iterator, Mapping, Protocol, runtime_checkable
 
-import numpy as np
 from numpy.typing import NDArray
 
 from companion.types import AttitudeCommand, Reference, State, WrenchCommand

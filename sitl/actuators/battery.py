@@ -11,7 +11,7 @@ import numpy as np
 
 from mavlink_defs.jit import njit
 
-__all__ = ["BatteryModel", "open_circuit_voltage", "battery_step"]
+__all__ = ["BatteryModel", "open_circuit_voltage", "battery_step", "battery_draw"]
 
 # Typical Li-Po cell OCV [V] at SoC 0, 0.1, ..., 1.0 (3.27 V at 0 %, 4.20 V at 100 %), normalised.
 _OCV = (3.27, 3.69, 3.73, 3.77, 3.80, 3.84, 3.87, 3.95, 4.02, 4.11, 4.20)
@@ -45,6 +45,13 @@ def battery_step(soc: float, soc_oc: float, v_oc: float, current: float, dt: flo
     return soc, soc_oc, v_oc, (v if v > 0.0 else 0.0)
 
 
+@njit
+def battery_draw(st: np.ndarray, current: float, dt: float, c: np.ndarray, shape: np.ndarray) -> None:
+    """``battery_step`` on the state ``st`` = (SoC, SoC of V_oc, V_oc [V], V [V], I [A]) in place."""
+    st[4] = current
+    st[0], st[1], st[2], st[3] = battery_step(st[0], st[1], st[2], current, dt, c, shape)
+
+
 class BatteryModel:
     """Parameters: cells, capacity_mah, v_full_cell, v_empty_cell, internal_resistance [Ω], soc0.
 
@@ -61,12 +68,15 @@ class BatteryModel:
         self.v_full = float(v_full_cell)
         self.v_empty = float(v_empty_cell)
         self.r = float(internal_resistance)
-        self.remaining = float(soc0)
-        self.current = 0.0
         self._c = np.array([float(self.cells), self.v_empty, self.v_full, self.r, self.capacity_as])
-        self.v_oc = self.open_circuit(self.remaining)
-        self._soc_oc = self.remaining
-        self.voltage = self.v_oc
+        self.shape = _SHAPE.copy()
+        v_oc = self.open_circuit(float(soc0))
+        self.state = np.array([float(soc0), float(soc0), v_oc, v_oc, 0.0])   # ``battery_draw``
+
+    remaining = property(lambda self: float(self.state[0]), doc="State of charge, 0..1.")
+    v_oc = property(lambda self: float(self.state[2]), doc="Open-circuit voltage [V].")
+    voltage = property(lambda self: float(self.state[3]), doc="Voltage under load [V].")
+    current = property(lambda self: float(self.state[4]), doc="Current of the last step [A].")
 
     def open_circuit(self, soc: float) -> float:
         """Pack open-circuit voltage [V] at state of charge ``soc``."""
@@ -74,6 +84,4 @@ class BatteryModel:
 
     def step(self, current: float, dt: float) -> None:
         """Draw ``current`` [A] for ``dt`` [s]; updates SoC and the loaded voltage."""
-        self.current = current
-        self.remaining, self._soc_oc, self.v_oc, self.voltage = battery_step(
-            self.remaining, self._soc_oc, self.v_oc, current, dt, self._c, _SHAPE)
+        battery_draw(self.state, float(current), dt, self._c, self.shape)

@@ -24,12 +24,21 @@ from typing import Sequence
 import numpy as np
 
 from mavlink_defs import geometry
-from mavlink_defs.jit import njit
-from sitl.actuators.battery import BatteryModel
-from sitl.actuators.esc import EscOutput
-from sitl.actuators.motor import MotorModel
+from mavlink_defs.jit import njit, pack_arrays, seg
+from sitl.actuators.battery import BatteryModel, battery_draw
+from sitl.actuators.esc import EscOutput, esc_decode, esc_encode
+from sitl.actuators.motor import MotorModel, motor_speed, motor_step
 
-__all__ = ["EscMotorChain", "rotor_wrench", "electrical_power"]
+__all__ = ["EscMotorChain", "rotor_wrench", "electrical_power", "chain_update", "chain_after_step", "N_SLOTS"]
+
+# Slots of the chain's packed buffers (``mavlink_defs.jit.pack_arrays``; ``EscMotorChain.owners``).
+# State X: motor ω, target, step means of ω² and ω, capped flag; latched commands, ESC outputs,
+# chain scalars (ESC period index, T, tx, ty, tz, h_z); battery state (``battery_draw``).
+# Constants P: motor kv, lag-on-ω², exact-lag coefficients, speed curve; ESC params (n, 5); S; spins;
+# alive; b/η; (ESC periods per physics step, I_r, avionics current); battery constants, OCV shape.
+(S_W, S_TARGET, S_WSQ, S_WM, S_CAPPED, S_CMD, S_OUT, S_ST, S_BAT,
+ S_KV, S_ONSQ, S_COEF, S_SPEED, S_ESC, S_S, S_SPIN, S_ALIVE, S_BEL, S_PRM, S_BC, S_SHAPE) = range(21)
+N_SLOTS = 21
 
 
 @njit
@@ -64,6 +73,49 @@ def electrical_power(bel: np.ndarray, w: np.ndarray) -> float:
     return p
 
 
+@njit
+def chain_update(u: tuple, armed: bool, n: int, X: np.ndarray, P: np.ndarray, L: np.ndarray) -> None:
+    """Module doc steps 1–3 at physics step ``n``: latch ``u`` (n,) 0..1 at an ESC period, motors
+    over the step at the battery's loaded voltage, rotor wrench (into the chain scalars)."""
+    st, prm = seg(X, L, S_ST), seg(P, L, S_PRM)
+    k = int(n * prm[0] + 1e-9)
+    m = L[S_W, 1] - L[S_W, 0]
+    tgt = seg(X, L, S_TARGET)
+    if k != st[0]:
+        st[0] = k
+        cmd, out = seg(X, L, S_CMD), seg(X, L, S_OUT)
+        esc, spd = seg(P, L, S_ESC).reshape((m, 5)), seg(P, L, S_SPEED).reshape((m, 4))
+        for i in range(m):
+            x = u[i] if armed else 0.0
+            cmd[i] = x
+            out[i] = esc_encode(x, armed, esc[i])
+            tgt[i] = motor_speed(esc_decode(out[i], esc[i]), spd[i])
+    chain_spin(X, P, L)
+
+
+@njit
+def chain_spin(X: np.ndarray, P: np.ndarray, L: np.ndarray) -> None:
+    """Motors toward their targets over this step, then the rotor forces from the step means."""
+    w, wsq, wm, st, alive = seg(X, L, S_W), seg(X, L, S_WSQ), seg(X, L, S_WM), seg(X, L, S_ST), seg(P, L, S_ALIVE)
+    m = w.shape[0]
+    seg(X, L, S_CAPPED)[0] = motor_step(seg(X, L, S_BAT)[3], seg(X, L, S_TARGET), w, wsq, wm, seg(P, L, S_KV),
+                                        seg(P, L, S_ONSQ), seg(P, L, S_COEF).reshape((m, 6)))
+    for i in range(m):
+        if alive[i] == 0.0:                     # failed motors make no thrust (issue 6 event)
+            w[i] = 0.0
+    st[1], st[2], st[3], st[4], st[5] = rotor_wrench(seg(P, L, S_S).reshape((m, 4)), wsq, wm, seg(P, L, S_SPIN),
+                                                     alive, seg(P, L, S_PRM)[1])
+
+
+@njit
+def chain_after_step(dt: float, X: np.ndarray, P: np.ndarray, L: np.ndarray) -> None:
+    """Module doc step 4: discharge the battery by this step's electrical power Σ b ω³/η + avionics."""
+    bat = seg(X, L, S_BAT)
+    v = bat[3]
+    p = electrical_power(seg(P, L, S_BEL), seg(X, L, S_W))
+    battery_draw(bat, p / (v if v > 1.0 else 1.0) + seg(P, L, S_PRM)[2], dt, seg(P, L, S_BC), seg(P, L, S_SHAPE))
+
+
 class EscMotorChain:
     """Actuator path of an ``esc_motor`` vehicle with n rotors.
 
@@ -92,21 +144,53 @@ class EscMotorChain:
         self.battery = BatteryModel(cells=bat.cells, capacity_mah=bat.capacity_mah, v_full_cell=bat.v_full_cell,
                                     v_empty_cell=bat.v_empty_cell, internal_resistance=bat.internal_resistance,
                                     soc0=bat.soc0)
-        self._rate_dt = vehicle.esc.rate_hz * dt
         self.failed: frozenset[int] = frozenset()     # rotors (1..n) that make no thrust
-        self._esc_k = -1
-        self.outputs = [e.encode(0.0, False) for e in self.esc]
         self._S = np.ascontiguousarray(geometry.speed_effectiveness(rotors_true).T, dtype=float)
         self._spins = np.array([float(geometry.spin_sign(r.spin)) for r in rotors_true])
         self._alive = np.ones(n)
-        self._ir = float(vehicle.rotor_inertia)
         self._bel = np.array([r.b / m.efficiency for r, m in zip(rotors_true, motors)])
         self._k = [r.k for r in rotors_true]
-        self._iav = bat.avionics_current
-        self.thrust = self.tx = self.ty = self.tz = self.h_rotor = 0.0
-        self.motor_cmd: tuple[float, ...] = (0.0,) * n
-        self._u: Sequence[float] = (0.0,) * n
-        self._armed = False
+        self._prm = np.array([vehicle.esc.rate_hz * dt, float(vehicle.rotor_inertia), bat.avionics_current])
+        self._esc_p = np.array([e.params for e in self.esc])
+        self._cmd = np.zeros(n)
+        self._out = np.array([float(e.encode(0.0, False)) for e in self.esc])
+        self._st = np.array([-1.0, 0.0, 0.0, 0.0, 0.0, 0.0])     # ESC period index, T, tx, ty, tz, h_z
+        self.bind(*pack_arrays(self.owners_x()), *pack_arrays(self.owners_p()))
+
+    def owners_x(self) -> list[tuple[object, str]]:
+        """The state arrays in slot order (``S_W`` … ``S_BAT``), as (object, attribute)."""
+        m = self.motor
+        return [(m, "_w"), (m, "_target"), (m, "omega_sq_mean"), (m, "omega_mean"), (m, "flags"),
+                (self, "_cmd"), (self, "_out"), (self, "_st"), (self.battery, "state")]
+
+    def owners_p(self) -> list[tuple[object, str]]:
+        """The constant arrays in slot order (``S_KV`` … ``S_SHAPE``), as (object, attribute)."""
+        m, b = self.motor, self.battery
+        return [(m, "_kv"), (m, "_on_sq"), (m, "_coef"), (m, "speed_params"), (self, "_esc_p"), (self, "_S"),
+                (self, "_spins"), (self, "_alive"), (self, "_bel"), (self, "_prm"), (b, "_c"), (b, "shape")]
+
+    def bind(self, X: np.ndarray, rx: list, P: np.ndarray, rp: list) -> None:
+        """Use buffers ``X``, ``P`` (``pack_arrays`` rows ``rx``, ``rp``) whose first rows are this
+        chain's slots; rows a caller packed after them follow in the layout, X's then P's."""
+        nx, npc = len(self.owners_x()), N_SLOTS - len(self.owners_x())
+        rows = rx[:nx] + rp[:npc] + rx[nx:] + rp[npc:]
+        self.X, self.P, self.L = X, P, np.array(rows, dtype=np.int64).reshape(-1, 2)
+
+    thrust = property(lambda self: float(self._st[1]), doc="Collective thrust [N] along body −z (FRD).")
+    tx = property(lambda self: float(self._st[2]), doc="Roll torque [N·m] FRD.")
+    ty = property(lambda self: float(self._st[3]), doc="Pitch torque [N·m] FRD.")
+    tz = property(lambda self: float(self._st[4]), doc="Yaw torque [N·m] FRD.")
+    h_rotor = property(lambda self: float(self._st[5]), doc="Rotor angular momentum along FRD z [N·m·s].")
+
+    @property
+    def motor_cmd(self) -> tuple[float, ...]:
+        """Latched commands (n,) 0..1."""
+        return tuple(self._cmd.tolist())
+
+    @property
+    def outputs(self) -> list[int]:
+        """Latched ESC outputs (n,): PWM [µs] or DShot values."""
+        return [int(o) for o in self._out.tolist()]
 
     def set_hover(self, weight: float) -> None:
         """Start with the rotors at the speed that carries ``weight`` [N] (airborne armed start)."""
@@ -116,30 +200,12 @@ class EscMotorChain:
 
     def update(self, u: Sequence[float], armed: bool, n: int) -> None:
         """Motor commands (n,) 0..1 (finite, clipped) at physics step ``n`` → rotor speeds and forces."""
-        k = int(n * self._rate_dt + 1e-9)
-        if k != self._esc_k:
-            self._esc_k = k
-            u = tuple(u) if armed else (0.0,) * self.n
-            self.motor_cmd = u
-            o = [e.encode(x, armed) for e, x in zip(self.esc, u)]
-            self.outputs = o
-            self.motor.set_targets([e.decode(v) for e, v in zip(self.esc, o)])
-        self._spin()
+        chain_update(tuple(float(x) for x in u), bool(armed), int(n), self.X, self.P, self.L)
 
     def update_speed_targets(self, omega_cmd: Sequence[float]) -> None:
         """Test API: rotor speed commands (n,) [rad/s] straight to the motors (no ESC), one step."""
         self.motor.target = [float(w) for w in omega_cmd]
-        self._spin()
-
-    def _spin(self) -> None:
-        """Motors over this step, then the rotor forces from the mean ω² of the step."""
-        mot = self.motor
-        mot.step(self.battery.voltage)
-        w = mot.omega
-        for i in self.failed:                           # failed motors make no thrust (issue 6 event)
-            w[i - 1] = 0.0
-        self.thrust, self.tx, self.ty, self.tz, self.h_rotor = rotor_wrench(
-            self._S, mot.omega_sq_mean, mot.omega_mean, self._spins, self._alive, self._ir)
+        chain_spin(self.X, self.P, self.L)
 
     def fail_motor(self, index: int) -> None:
         """Rotor ``index`` (1..n) stops making thrust from now on (motor failure event)."""
@@ -150,10 +216,7 @@ class EscMotorChain:
 
     def after_step(self, dt: float) -> None:
         """Discharge the battery by this step's electrical power."""
-        p = electrical_power(self._bel, self.motor.omega)
-        bat = self.battery
-        v = bat.voltage
-        bat.step(p / (v if v > 1.0 else 1.0) + self._iav, dt)
+        chain_after_step(float(dt), self.X, self.P, self.L)
 
     @property
     def rotor_omega(self) -> tuple[float, ...]:
@@ -164,7 +227,7 @@ class EscMotorChain:
         """Any latched command at a bound while armed, or a speed capped by the battery."""
         if self.motor.capped:
             return True
-        return self._esc_k >= 0 and any(x <= 0.0 or x >= 1.0 for x in self.motor_cmd) and any(self.motor_cmd)
+        return self._st[0] >= 0 and any(x <= 0.0 or x >= 1.0 for x in self.motor_cmd) and any(self.motor_cmd)
 
     def pwm_us(self) -> tuple[int, ...]:
         """SERVO_OUTPUT_RAW values [µs] (DShot mapped onto 1000–2000)."""

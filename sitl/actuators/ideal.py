@@ -15,9 +15,48 @@ from __future__ import annotations
 import math
 from typing import Sequence
 
-from mavlink_defs import geometry
+import numpy as np
 
-__all__ = ["IdealActuators"]
+from mavlink_defs import geometry
+from mavlink_defs.jit import njit, pack_arrays, seg
+
+__all__ = ["IdealActuators", "ideal_update", "N_SLOTS"]
+
+# Slots of the packed buffers (``IdealActuators.owners_x``/``owners_p``): state X: wrench (T, tx, ty,
+# tz [FRD], h_z), rotor speeds, motor commands; constants P: effectiveness rows (n, 4) per unit
+# thrust, k, spins, (f_ref [N], I_r [kg·m²], ω_max² [rad²/s²]).
+S_ST, S_OMEGA, S_CMD, S_B, S_K, S_SPIN, S_PRM = range(7)
+N_SLOTS = 7
+
+
+@njit
+def ideal_update(u: np.ndarray, armed: bool, X: np.ndarray, P: np.ndarray, L: np.ndarray) -> None:
+    """Rotor thrust commands ``u`` (n,) [f_ref units] → applied wrench, rotor speeds (module doc)."""
+    st, om, mc = seg(X, L, S_ST), seg(X, L, S_OMEGA), seg(X, L, S_CMD)
+    if not armed:
+        st[:] = 0.0
+        om[:] = 0.0
+        mc[:] = 0.0
+        return
+    n = om.shape[0]
+    B, k, spin, prm = seg(P, L, S_B).reshape((n, 4)), seg(P, L, S_K), seg(P, L, S_SPIN), seg(P, L, S_PRM)
+    T = tx = ty = tz = h = 0.0
+    for i in range(n):
+        f = u[i] * prm[0]
+        tx += B[i, 0] * f
+        ty += B[i, 1] * f
+        tz += B[i, 2] * f
+        T += B[i, 3] * f
+        a = f / k[i]
+        a = 0.0 if 0.0 > a else a                 # Python's max(a, 0.0), min(a, ω_max²): same zeros
+        a = prm[2] if prm[2] < a else a
+        w = math.sqrt(a)
+        om[i] = w
+        h -= spin[i] * w                          # counter-clockwise spins about −z FRD
+        c = u[i]
+        c = 0.0 if 0.0 > c else c
+        mc[i] = 1.0 if 1.0 < c else c
+    st[0], st[1], st[2], st[3], st[4] = T, tx, ty, tz, prm[1] * h
 
 
 class IdealActuators:
@@ -36,45 +75,39 @@ class IdealActuators:
     rotor_omega : (n,) [rad/s], motor_cmd : (n,) each rotor's thrust / f_ref, clipped to 0..1.
     """
 
+    saturated = False
+
     def __init__(self, *, rotors_true: Sequence, thrust_max: float, rotor_inertia: float,
                  omega_max: float = math.inf) -> None:
-        self.n = len(rotors_true)
-        self._B = [tuple(c) for c in geometry.thrust_effectiveness(rotors_true).T.tolist()]
-        self._k = [r.k for r in rotors_true]
-        self._spin = [geometry.spin_sign(r.spin) for r in rotors_true]
-        self._fref = float(thrust_max) / self.n
-        self._ir = float(rotor_inertia)
-        self._wmax2 = float(omega_max) ** 2
-        self.thrust = self.tx = self.ty = self.tz = self.h_rotor = 0.0
-        self.rotor_omega: tuple[float, ...] = (0.0,) * self.n
-        self.motor_cmd: tuple[float, ...] = (0.0,) * self.n
-        self.saturated = False
-        self._last: tuple | None = None
+        n = self.n = len(rotors_true)
+        self._B = np.ascontiguousarray(geometry.thrust_effectiveness(rotors_true).T, dtype=float)
+        self._k = np.array([r.k for r in rotors_true], dtype=float)
+        self._spin = np.array([geometry.spin_sign(r.spin) for r in rotors_true], dtype=float)
+        self._prm = np.array([float(thrust_max) / n, float(rotor_inertia), float(omega_max) ** 2])
+        self._st, self._om, self._mc = np.zeros(5), np.zeros(n), np.zeros(n)
+        self.bind(*pack_arrays(self.owners_x()), *pack_arrays(self.owners_p()))
+
+    def owners_x(self) -> list[tuple[object, str]]:
+        """State arrays in slot order (``S_ST`` … ``S_CMD``), as (object, attribute)."""
+        return [(self, "_st"), (self, "_om"), (self, "_mc")]
+
+    def owners_p(self) -> list[tuple[object, str]]:
+        """Constant arrays in slot order (``S_B`` … ``S_PRM``), as (object, attribute)."""
+        return [(self, "_B"), (self, "_k"), (self, "_spin"), (self, "_prm")]
+
+    def bind(self, X: np.ndarray, rx: list, P: np.ndarray, rp: list) -> None:
+        """Use buffers ``X``, ``P`` whose first rows are these slots (``EscMotorChain.bind``)."""
+        rows = rx[:3] + rp[:4] + rx[3:] + rp[4:]
+        self.X, self.P, self.L = X, P, np.array(rows, dtype=np.int64).reshape(-1, 2)
+
+    thrust = property(lambda self: float(self._st[0]), doc="Collective thrust [N] along body −z (FRD).")
+    tx = property(lambda self: float(self._st[1]), doc="Roll torque [N·m] FRD.")
+    ty = property(lambda self: float(self._st[2]), doc="Pitch torque [N·m] FRD.")
+    tz = property(lambda self: float(self._st[3]), doc="Yaw torque [N·m] FRD.")
+    h_rotor = property(lambda self: float(self._st[4]), doc="Rotor angular momentum along FRD z [N·m·s].")
+    rotor_omega = property(lambda self: tuple(self._om.tolist()), doc="(n,) rotor speeds [rad/s].")
+    motor_cmd = property(lambda self: tuple(self._mc.tolist()), doc="(n,) thrust / f_ref, clipped to 0..1.")
 
     def update(self, u: Sequence[float], armed: bool) -> None:
         """Apply rotor thrust commands u (n,) [f_ref units], finite, not clipped."""
-        key = (tuple(u), armed)
-        if key == self._last:
-            return
-        self._last = key
-        n = self.n
-        if not armed:
-            self.thrust = self.tx = self.ty = self.tz = self.h_rotor = 0.0
-            self.rotor_omega = self.motor_cmd = (0.0,) * n
-            return
-        fr = self._fref
-        T = tx = ty = tz = h = 0.0
-        om = []
-        for (bx, by, bz, bt), x, k, sp in zip(self._B, u, self._k, self._spin):
-            f = x * fr
-            tx += bx * f
-            ty += by * f
-            tz += bz * f
-            T += bt * f
-            w = math.sqrt(min(max(f / k, 0.0), self._wmax2))
-            om.append(w)
-            h -= sp * w                                  # counter-clockwise spins about −z FRD
-        self.thrust, self.tx, self.ty, self.tz = T, tx, ty, tz
-        self.h_rotor = self._ir * h
-        self.rotor_omega = tuple(om)
-        self.motor_cmd = tuple(min(max(x, 0.0), 1.0) for x in u)
+        ideal_update(np.array([float(x) for x in u]), bool(armed), self.X, self.P, self.L)

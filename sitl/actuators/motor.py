@@ -26,7 +26,23 @@ import numpy as np
 
 from mavlink_defs.jit import njit
 
-__all__ = ["MotorModel", "motor_step"]
+__all__ = ["MotorModel", "motor_step", "motor_speed"]
+
+
+@njit
+def motor_speed(e: float, c: np.ndarray) -> float:
+    """Steady-state speed [rad/s] for ESC throttle e (−1: stop), module doc; ``c`` = (spin_min,
+    ω_idle [rad/s], ω_max [rad/s], thrust-curve factor f)."""
+    if e < 0.0:
+        return 0.0
+    sm, wi = c[0], c[1]
+    if e < sm:
+        return wi * e / sm
+    x = (e - sm) / (1.0 - sm)
+    f = c[3]
+    tf = (1.0 - f) * x + f * x * x
+    wm = c[2]
+    return math.sqrt(wi * wi + (wm * wm - wi * wi) * tf)
 
 
 @njit
@@ -99,7 +115,14 @@ class MotorModel:
         self._target = np.zeros(n)
         self.omega_sq_mean = np.zeros(n)
         self.omega_mean = np.zeros(n)
-        self.capped = False
+        self.speed_params = np.array([[self.spin_min[i], self.omega_idle[i], self.omega_max[i], self.fac[i]]
+                                      for i in range(n)])                  # ``motor_speed`` rows
+        self.flags = np.zeros(1)                                          # (capped,)
+
+    @property
+    def capped(self) -> bool:
+        """A target was limited by the battery voltage on the last step."""
+        return bool(self.flags[0])
 
     @property
     def omega(self) -> np.ndarray:
@@ -127,17 +150,7 @@ class MotorModel:
 
     def speed_from_throttle(self, e: float, i: int = 0) -> float:
         """Steady-state speed [rad/s] of motor ``i`` for ESC throttle e (−1: stop)."""
-        if e < 0.0:
-            return 0.0
-        sm = self.spin_min[i]
-        wi = self.omega_idle[i]
-        if e < sm:
-            return wi * e / sm
-        x = (e - sm) / (1.0 - sm)
-        f = self.fac[i]
-        tf = (1.0 - f) * x + f * x * x
-        wm = self.omega_max[i]
-        return math.sqrt(wi * wi + (wm * wm - wi * wi) * tf)
+        return motor_speed(float(e), self.speed_params[i])
 
     def set_targets(self, throttles: Sequence[float]) -> None:
         """New ESC throttles (n,), held until the next call."""
@@ -146,6 +159,6 @@ class MotorModel:
 
     def step(self, voltage: float) -> np.ndarray:
         """Advance one dt at pack voltage [V]; returns the end-of-step rotor speeds [rad/s] (n,)."""
-        self.capped = motor_step(voltage, self._target, self._w, self.omega_sq_mean, self.omega_mean,
-                                 self._kv, self._on_sq, self._coef)
+        self.flags[0] = motor_step(voltage, self._target, self._w, self.omega_sq_mean, self.omega_mean,
+                                   self._kv, self._on_sq, self._coef)
         return self._w

@@ -37,7 +37,7 @@ from mavlink_defs.constants import STANDARD_GRAVITY
 from sitl.plant.base import q_from_euler_f, q_ned_frd_from_enu_flu_f
 from sitl.plant.integrate import rk4_combine, rk4_stage
 
-__all__ = ["EulerModel", "euler_deriv", "euler_rk4", "euler_step"]
+__all__ = ["EulerModel", "euler_deriv", "euler_rk4", "euler_step", "euler_advance"]
 
 # constants vector ``c`` of the kernels (``EulerModel._params``): 1/m, 1/I (3), I cross terms
 # (Iy − Iz, Iz − Ix, Ix − Iy), linear drag (3), rotational drag (3), quadratic drag (3), quadratic
@@ -116,8 +116,24 @@ def euler_step(t: float, h: float, x0: np.ndarray, u: np.ndarray, c: np.ndarray,
     return x, False
 
 
+@njit
+def euler_advance(t: float, h: float, x: np.ndarray, u: np.ndarray, c: np.ndarray, gf: np.ndarray,
+                  flags: np.ndarray, thrust: float, tx: float, ty: float, tz: float, h_rotor: float,
+                  wind_n: float, wind_e: float, wind_d: float) -> None:
+    """``euler_step`` in place: ``x`` (12,) advanced, ``flags[0]`` = on_ground; inputs in the wire
+    frames (``EulerModel.step``); ``u`` (8,) scratch; ``gf`` = (ground 0/1,).
+
+    FRD torque → FLU (τρ, τχ, τη) = (tx, −ty, −tz); rotor momentum along FRD z → z up: −h;
+    wind NED → ENU.
+    """
+    u[0], u[1], u[2], u[3], u[4], u[5], u[6], u[7] = thrust, tx, -ty, -tz, -h_rotor, wind_e, wind_n, -wind_d
+    xn, og = euler_step(t, h, x, u, c, gf[0] != 0.0)
+    x[:] = xn
+    flags[0] = 1.0 if og else 0.0
+
+
 class EulerModel:
-    """Eq. 1 plant (see module docstring); state ``x`` (12,) float64, a new array every step.
+    """Eq. 1 plant (see module docstring); state ``x`` (12,) float64, updated in place every step.
 
     Parameters
     ----------
@@ -143,12 +159,23 @@ class EulerModel:
         self._dq = tuple(float(c) for c in drag_quadratic)
         self._dist = disturbance if (disturbance is not None and getattr(disturbance, "enabled", True)) else None
         self.ground = bool(ground)
+        self._gf = np.array([1.0 if self.ground else 0.0])
         self.set_mass(mass)
         self.x = np.array([float(a) for a in (*p_enu, *v_enu, *euler, *euler_rate)])
+        self.flags = np.zeros(1)                   # (on_ground,)
         self.on_ground = bool(self.ground and self.x[2] <= 1e-9)
         if self.on_ground:
             self.x[2] = 0.0
         self._u = np.zeros(8)
+
+    @property
+    def on_ground(self) -> bool:
+        """On the ground plane (last step's contact)."""
+        return bool(self.flags[0])
+
+    @on_ground.setter
+    def on_ground(self, value: bool) -> None:
+        self.flags[0] = 1.0 if value else 0.0
 
     def set_mass(self, mass: float) -> None:
         """Change the mass [kg] (payload release)."""
@@ -156,8 +183,12 @@ class EulerModel:
         Ix, Iy, Iz = self.inertia
         quad = 1.0 if any(c != 0.0 for c in self._dq) else 0.0
         dist = self._dist.params if self._dist is not None else np.zeros(6)
-        self._params = np.array([1.0 / self.mass, 1.0 / Ix, 1.0 / Iy, 1.0 / Iz, Iy - Iz, Iz - Ix, Ix - Iy,
-                                 *self._dl, *self._dr, *self._dq, quad, STANDARD_GRAVITY, *dist])
+        c = np.array([1.0 / self.mass, 1.0 / Ix, 1.0 / Iy, 1.0 / Iz, Iy - Iz, Iz - Ix, Ix - Iy,
+                      *self._dl, *self._dr, *self._dq, quad, STANDARD_GRAVITY, *dist])
+        if hasattr(self, "_params"):
+            self._params[:] = c                    # in place: a vehicle's kernel may hold a view
+        else:
+            self._params = c
 
     def deriv(self, t: float, x: Sequence[float], u: Sequence[float]) -> list:
         """ẋ as a list (``euler_deriv``); ``u`` = (T, τρ, τχ, τη FLU, h_r z up, wind ENU (3))."""
@@ -165,14 +196,10 @@ class EulerModel:
 
     def step(self, t: float, h: float, thrust: float, tx: float, ty: float, tz: float,
              h_rotor: float, wind_n: float, wind_e: float, wind_d: float) -> None:
-        """Advance one step ``h`` with the wrench held; inputs in the wire frames (see ``Plant``).
-
-        FRD torque → FLU (τρ, τχ, τη) = (tx, −ty, −tz); rotor momentum along FRD z → z up: −h;
-        wind NED → ENU.
-        """
-        u = self._u
-        u[0], u[1], u[2], u[3], u[4], u[5], u[6], u[7] = thrust, tx, -ty, -tz, -h_rotor, wind_e, wind_n, -wind_d
-        self.x, self.on_ground = euler_step(t, h, self.x, u, self._params, self.ground)
+        """Advance one step ``h`` with the wrench held; inputs in the wire frames (see ``Plant``,
+        ``euler_advance``)."""
+        euler_advance(t, h, self.x, self._u, self._params, self._gf, self.flags, thrust, tx, ty, tz, h_rotor,
+                      wind_n, wind_e, wind_d)
 
     def ned_frd(self) -> tuple[tuple, tuple, tuple, tuple]:
         """(p_ned, v_ned, q FRD→NED (w,x,y,z), ω FRD) as tuples of floats."""

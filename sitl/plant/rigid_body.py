@@ -28,7 +28,7 @@ from sitl.environment.disturbances import paper_disturbance_enu_flu
 from mavlink_defs.constants import STANDARD_GRAVITY
 from sitl.plant.integrate import rk4_combine, rk4_stage
 
-__all__ = ["QuadRigidBody", "quat_deriv", "quat_rk4", "quat_step"]
+__all__ = ["QuadRigidBody", "quat_deriv", "quat_rk4", "quat_step", "quat_advance"]
 
 # constants vector ``c`` of the kernels (``QuadRigidBody._params``):
 # 1/m, linear drag NED (3), quadratic drag FRD (3), rotational drag (3), 1/J (3), J cross terms
@@ -128,8 +128,20 @@ def quat_step(t: float, h: float, x0: np.ndarray, u: np.ndarray, c: np.ndarray, 
     return x, True
 
 
+@njit
+def quat_advance(t: float, h: float, x: np.ndarray, u: np.ndarray, c: np.ndarray, gf: np.ndarray,
+                 flags: np.ndarray, thrust: float, tx: float, ty: float, tz: float, h_rotor: float,
+                 wind_n: float, wind_e: float, wind_d: float) -> None:
+    """``quat_step`` in place: ``x`` (13,) advanced, ``flags[0]`` = on_ground; inputs in the wire
+    frames (``QuadRigidBody.step``); ``u`` (8,) scratch; ``gf`` = (ground 0/1, friction μ)."""
+    u[0], u[1], u[2], u[3], u[4], u[5], u[6], u[7] = thrust, tx, ty, tz, h_rotor, wind_n, wind_e, wind_d
+    xn, og = quat_step(t, h, x, u, c, gf[0] != 0.0, gf[1])
+    x[:] = xn
+    flags[0] = 1.0 if og else 0.0
+
+
 class QuadRigidBody:
-    """6-DoF body (see module docstring); state ``x`` (13,) float64, a new array every step.
+    """6-DoF body (see module docstring); state ``x`` (13,) float64, updated in place every step.
 
     Parameters
     ----------
@@ -155,21 +167,36 @@ class QuadRigidBody:
         self._dist = disturbance if (disturbance is not None and getattr(disturbance, "enabled", True)) else None
         self.ground = bool(ground)
         self.friction = float(friction)
+        self._gf = np.array([1.0 if self.ground else 0.0, self.friction])
         self.set_mass(mass)
         qn = math.sqrt(sum(c * c for c in q))
         self.x = np.array([float(a) for a in (*p_ned, *v_ned, *(c / qn for c in q), *omega_frd)])
+        self.flags = np.zeros(1)                   # (on_ground,)
         self.on_ground = bool(self.ground and self.x[2] >= -1e-9)
         if self.on_ground:
             self.x[2] = 0.0
         self._u = np.zeros(8)
+
+    @property
+    def on_ground(self) -> bool:
+        """On the pad (last step's contact)."""
+        return bool(self.flags[0])
+
+    @on_ground.setter
+    def on_ground(self, value: bool) -> None:
+        self.flags[0] = 1.0 if value else 0.0
 
     def set_mass(self, mass: float) -> None:
         """Change the mass [kg] (payload release; a point mass at the centre: J unchanged)."""
         self.mass = float(mass)
         Jx, Jy, Jz = self.inertia
         dist = self._dist.params if self._dist is not None else np.zeros(6)
-        self._params = np.array([1.0 / self.mass, *self._dl, *self._dq, *self._dr, 1.0 / Jx, 1.0 / Jy,
-                                 1.0 / Jz, Jy - Jz, Jz - Jx, Jx - Jy, STANDARD_GRAVITY, *dist])
+        c = np.array([1.0 / self.mass, *self._dl, *self._dq, *self._dr, 1.0 / Jx, 1.0 / Jy,
+                      1.0 / Jz, Jy - Jz, Jz - Jx, Jx - Jy, STANDARD_GRAVITY, *dist])
+        if hasattr(self, "_params"):
+            self._params[:] = c                    # in place: a vehicle's kernel may hold a view
+        else:
+            self._params = c
 
     def deriv(self, t: float, x: Sequence[float], u: Sequence[float]) -> list:
         """ẋ as a list (``quat_deriv``); ``u`` = (T, tx, ty, tz, h_z, wind NED (3))."""
@@ -178,9 +205,8 @@ class QuadRigidBody:
     def step(self, t: float, h: float, thrust: float, tx: float, ty: float, tz: float,
              h_rotor: float, wind_n: float, wind_e: float, wind_d: float) -> None:
         """Advance one step ``h`` [s] with the wrench held (see ``sitl.plant.base.Plant``)."""
-        u = self._u
-        u[0], u[1], u[2], u[3], u[4], u[5], u[6], u[7] = thrust, tx, ty, tz, h_rotor, wind_n, wind_e, wind_d
-        self.x, self.on_ground = quat_step(t, h, self.x, u, self._params, self.ground, self.friction)
+        quat_advance(t, h, self.x, self._u, self._params, self._gf, self.flags, thrust, tx, ty, tz, h_rotor,
+                     wind_n, wind_e, wind_d)
 
     def ned_frd(self) -> tuple[tuple, tuple, tuple, tuple]:
         """(p_ned, v_ned, q FRD→NED, ω FRD), tuples of floats."""

@@ -136,9 +136,43 @@ def _case_command_filter(rng: np.random.Generator) -> list:
     return out
 
 
+def _case_cascade(rng: np.random.Generator) -> list:
+    """The cascade's kernels (eqs. 49–51, the CPython hypot, Euler kinematics) on random inputs."""
+    from companion.control.base import body_rates_from_euler_rates, euler_rates_from_body_rates, wrap_pi
+    from companion.control.cascade import py_hypot, thrust_attitude_from_force, tilt_limit
+    from companion.control.cascade_controller import quat_from_euler_zyx
+    out = []
+    for _ in range(4 * N_CALLS):
+        ux, uy, uz = (rng.standard_normal(3) * 10.0 ** rng.uniform(-3, 2, 3)).tolist()
+        a, b, c, d, e = rng.uniform(-3.5, 3.5, 5).tolist()
+        out += [py_hypot(ux, uy), tilt_limit(ux, uy, uz, 0.7, 0.98), thrust_attitude_from_force(ux, uy, abs(uz), a),
+                wrap_pi(a * 3.0), euler_rates_from_body_rates(a, b, c, d, e),
+                body_rates_from_euler_rates(a, b, c, d, e), quat_from_euler_zyx(a, b, c)]
+    return out
+
+
+def _case_controller_steps(rng: np.random.Generator) -> list:
+    """Whole steps (``control.step.cascade_step``) of every built-in controller, both modes, on a
+    synthetic spiral flight with a landed stretch: commands and every internal."""
+    import dataclasses
+    from companion.bench_control import _flight
+    from companion.control.registry import builtin_names, spec
+    out = []
+    for name in builtin_names():
+        for mode in spec(name).modes:
+            ctrl, states = _flight(name, mode, 4 * N_CALLS, "paper", "paper")
+            for i, (t, s, r) in enumerate(states):
+                res = ctrl.step(t, dataclasses.replace(s, landed=i < 10), r)
+                cmd = res.command
+                out += [cmd.thrust, cmd.torque if mode == "actuator" else (cmd.q_d, cmd.rate_ff)]
+                out += [res.internals[k] for k in res.internals]
+    return out
+
+
 CASES = {"hgdo": _case_hgdo, "fractional": _case_fractional, "rbf": _case_rbf, "afsmc": _case_afsmc,
          "afsmc_state_input": _case_afsmc_state_input,
-         "baselines": _case_baselines, "command_filter": _case_command_filter}
+         "baselines": _case_baselines, "command_filter": _case_command_filter, "cascade": _case_cascade,
+         "controller_steps": _case_controller_steps}
 
 
 def _flights() -> dict:

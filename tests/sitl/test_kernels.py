@@ -105,8 +105,52 @@ def _case_sensors(rng: np.random.Generator) -> list:
     return out
 
 
+def _case_esc_motor(rng: np.random.Generator) -> list:
+    """ESC encode/decode, the motor speed curve, battery draw and a packed chain (``chain_update``,
+    ``chain_after_step``) through latches, a motor failure and disarming."""
+    from mavlink_defs.vehicle import load_vehicle
+    from sitl.actuators.chain import EscMotorChain
+    from sitl.actuators.esc import esc_decode, esc_encode, esc_throttle
+    from sitl.actuators.motor import motor_speed
+    out = []
+    for c in (np.array([0.0, 1000.0, 2000.0, 0.08, 0.3]), np.array([1.0, 1000.0, 2000.0, 0.05, 0.0])):
+        for x in rng.uniform(-0.2, 1.2, N_CALLS):
+            v = esc_encode(float(x), True, c)
+            out += [esc_throttle(float(x), c), v, esc_decode(float(v), c), esc_encode(float(x), False, c),
+                    motor_speed(esc_decode(float(v), c), np.array([0.08, 120.0, 1000.0, 0.3]))]
+    veh = load_vehicle("delivery")
+    ch = EscMotorChain(veh, rotors_true=veh.rotor, dt=1e-3)
+    for n in range(8 * N_CALLS):
+        if n == 4 * N_CALLS:
+            ch.fail_motor(2)
+        ch.update(tuple(rng.uniform(0.0, 1.0, ch.n)), n < 7 * N_CALLS, n)
+        ch.after_step(1e-3)
+        out += [ch.X.copy(), ch.saturated, ch.outputs]
+    return out
+
+
+def _case_vehicle(rng: np.random.Generator) -> list:
+    """Whole ``SimVehicle.step`` ticks (``vehicle.vehicle_tick``: ideal and esc_motor actuators,
+    Euler and quaternion plants) with a hold, a non-finite command and a disarm, plus the test APIs."""
+    from mavlink_defs.scenario import load_scenario
+    from sitl.vehicle import SimVehicle
+    out = []
+    for name in ("paper", "delivery"):
+        v = SimVehicle(load_scenario(name), rng=np.random.default_rng([SEED, 7]))
+        for k in range(10 * N_CALLS):
+            u = tuple(rng.uniform(0.3, 0.9, v.n_rotors))
+            v.hold(N_CALLS <= k < 2 * N_CALLS)
+            v.step((float("nan"),) + u[1:] if k == 3 * N_CALLS else u, k < 9 * N_CALLS)
+            out += [v.plant.x.copy(), v.estimate().accel_frd, v.battery_voltage]
+        v.step_wrench(20.0, (0.01, -0.02, 0.0))
+        v.step_rotor_speeds([600.0] * v.n_rotors)
+        out.append(v.plant.x.copy())
+    return out
+
+
 CASES = {"quat_plant": _case_quat, "euler_plant": _case_euler, "disturbance": _case_disturbance,
-         "actuators": _case_actuators, "sensors": _case_sensors}
+         "actuators": _case_actuators, "sensors": _case_sensors, "esc_motor": _case_esc_motor,
+         "vehicle": _case_vehicle}
 
 
 def run_cases() -> dict:
