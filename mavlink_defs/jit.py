@@ -30,7 +30,7 @@ from typing import Callable, Sequence, TypeVar
 import numpy as np
 
 __all__ = ["COMPILED", "njit", "kernels", "compile_stats", "replay_kernel_calls", "KERNEL_SOURCES",
-           "cache_dir", "pack_arrays", "seg"]
+           "cache_dir", "pack_arrays", "layout", "seg"]
 
 F = TypeVar("F", bound=Callable)
 
@@ -97,6 +97,13 @@ def pack_arrays(owners: Sequence[tuple[object, str]]) -> tuple[np.ndarray, list[
         buf[i:j] = a.ravel()
         setattr(o, n, buf[i:j].reshape(a.shape))
     return buf, rows
+
+
+def layout(rx: list, rp: list, nx: int, np_: int) -> np.ndarray:
+    """Layout table (k, 2) int64 of buffers packed as owner X rows ``rx`` and P rows ``rp``: a
+    component's first ``nx`` X slots, its ``np_`` P slots, then the rest of X's, then of P's (what a
+    caller packed after the component)."""
+    return np.array(rx[:nx] + rp[:np_] + rx[nx:] + rp[np_:], dtype=np.int64).reshape(-1, 2)
 
 
 @njit

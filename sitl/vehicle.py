@@ -90,11 +90,11 @@ def vehicle_tick(is_ideal: bool, u: tuple, armed: bool, n: int, quat: bool, held
     clean_commands(u, not is_ideal, cmd)
     if is_ideal:
         ideal_update(cmd, armed, X, P, L)
-        st, k = seg(X, L, ideal.S_ST), 0
+        f = seg(X, L, ideal.S_WRENCH)
     else:
         chain_update(cmd, armed, n, X, P, L)
-        st, k = seg(X, L, chain.S_ST), 1
-    plant_tick(b, quat, held, t, dt, st[k], st[k + 1], st[k + 2], st[k + 3], st[k + 4], wn, we, wd, X, P, L)
+        f = seg(X, L, chain.S_WRENCH)
+    plant_tick(b, quat, held, t, dt, f[0], f[1], f[2], f[3], f[4], wn, we, wd, X, P, L)
     if not is_ideal:
         chain_after_step(dt, X, P, L)
 

@@ -28,7 +28,7 @@ from companion.control.base import (
 from companion.control.cascade import thrust_attitude_from_force, tilt_limit
 from companion.control.command_filter import CommandFilter, command_filter_step
 from companion.types import AttitudeCommand, Reference, State, WrenchCommand
-from mavlink_defs.jit import njit
+from mavlink_defs.jit import layout, njit
 
 __all__ = ["CascadeController", "cascade_setpoint", "cascade_torque", "cascade_attitude_command",
            "quat_from_euler_zyx", "report_law", "N_SLOTS", "N_OUT", "LAW_AFSMC", "LAW_RFBL", "LAW_NFTSMC"]
@@ -185,8 +185,7 @@ class CascadeController:
         po = [(f, "_m"), (f, "params"), (f, "_wrap"), (self, "_lim")]
         X, rx = pack_arrays(xo + x_owners)
         P, rp = pack_arrays(po + p_owners)
-        rows = rx[:4] + rp[:4] + rx[4:] + rp[4:]
-        self._X, self._P, self._L = X, P, np.array(rows, dtype=np.int64).reshape(-1, 2)
+        self._X, self._P, self._L = X, P, layout(rx, rp, S_CF_M, N_SLOTS - S_CF_M)
         first = list(self._KEYS_POS) + ["p_d", "e_p", "euler_d", "euler_d_filt", "e_eta", "u_tr"]
         keys = first + (list(self._KEYS_ATT) if self.mode == "actuator" else []) + ["u_raw", "u_sat"]
         keys += [k for k in ("beta_hat1", "beta_hat2", "s1", "s2", "d_hat1", "d_hat2") if k not in keys]

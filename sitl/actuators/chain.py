@@ -24,21 +24,22 @@ from typing import Sequence
 import numpy as np
 
 from mavlink_defs import geometry
-from mavlink_defs.jit import njit, pack_arrays, seg
+from mavlink_defs.jit import layout, njit, pack_arrays, seg
 from sitl.actuators.battery import BatteryModel, battery_draw
 from sitl.actuators.esc import EscOutput, esc_decode, esc_encode
 from sitl.actuators.motor import MotorModel, motor_speed, motor_step
+from sitl.actuators.outputs import WrenchOutputs
 
 __all__ = ["EscMotorChain", "rotor_wrench", "electrical_power", "chain_update", "chain_after_step", "N_SLOTS"]
 
 # Slots of the chain's packed buffers (``mavlink_defs.jit.pack_arrays``; ``EscMotorChain.owners``).
 # State X: motor ω, target, step means of ω² and ω, capped flag; latched commands, ESC outputs,
-# chain scalars (ESC period index, T, tx, ty, tz, h_z); battery state (``battery_draw``).
+# ESC period index, wrench (``outputs.WrenchOutputs``); battery state (``battery_draw``).
 # Constants P: motor kv, lag-on-ω², exact-lag coefficients, speed curve; ESC params (n, 5); S; spins;
 # alive; b/η; (ESC periods per physics step, I_r, avionics current); battery constants, OCV shape.
-(S_W, S_TARGET, S_WSQ, S_WM, S_CAPPED, S_CMD, S_OUT, S_ST, S_BAT,
- S_KV, S_ONSQ, S_COEF, S_SPEED, S_ESC, S_S, S_SPIN, S_ALIVE, S_BEL, S_PRM, S_BC, S_SHAPE) = range(21)
-N_SLOTS = 21
+(S_W, S_TARGET, S_WSQ, S_WM, S_CAPPED, S_CMD, S_OUT, S_ESCK, S_WRENCH, S_BAT,
+ S_KV, S_ONSQ, S_COEF, S_SPEED, S_ESC, S_S, S_SPIN, S_ALIVE, S_BEL, S_PRM, S_BC, S_SHAPE) = range(22)
+N_SLOTS = 22
 
 
 @njit
@@ -77,7 +78,7 @@ def electrical_power(bel: np.ndarray, w: np.ndarray) -> float:
 def chain_update(u: tuple, armed: bool, n: int, X: np.ndarray, P: np.ndarray, L: np.ndarray) -> None:
     """Module doc steps 1–3 at physics step ``n``: latch ``u`` (n,) 0..1 at an ESC period, motors
     over the step at the battery's loaded voltage, rotor wrench (into the chain scalars)."""
-    st, prm = seg(X, L, S_ST), seg(P, L, S_PRM)
+    st, prm = seg(X, L, S_ESCK), seg(P, L, S_PRM)
     k = int(n * prm[0] + 1e-9)
     m = L[S_W, 1] - L[S_W, 0]
     tgt = seg(X, L, S_TARGET)
@@ -96,14 +97,14 @@ def chain_update(u: tuple, armed: bool, n: int, X: np.ndarray, P: np.ndarray, L:
 @njit
 def chain_spin(X: np.ndarray, P: np.ndarray, L: np.ndarray) -> None:
     """Motors toward their targets over this step, then the rotor forces from the step means."""
-    w, wsq, wm, st, alive = seg(X, L, S_W), seg(X, L, S_WSQ), seg(X, L, S_WM), seg(X, L, S_ST), seg(P, L, S_ALIVE)
+    w, wsq, wm, st, alive = seg(X, L, S_W), seg(X, L, S_WSQ), seg(X, L, S_WM), seg(X, L, S_WRENCH), seg(P, L, S_ALIVE)
     m = w.shape[0]
     seg(X, L, S_CAPPED)[0] = motor_step(seg(X, L, S_BAT)[3], seg(X, L, S_TARGET), w, wsq, wm, seg(P, L, S_KV),
                                         seg(P, L, S_ONSQ), seg(P, L, S_COEF).reshape((m, 6)))
     for i in range(m):
         if alive[i] == 0.0:                     # failed motors make no thrust (issue 6 event)
             w[i] = 0.0
-    st[1], st[2], st[3], st[4], st[5] = rotor_wrench(seg(P, L, S_S).reshape((m, 4)), wsq, wm, seg(P, L, S_SPIN),
+    st[0], st[1], st[2], st[3], st[4] = rotor_wrench(seg(P, L, S_S).reshape((m, 4)), wsq, wm, seg(P, L, S_SPIN),
                                                      alive, seg(P, L, S_PRM)[1])
 
 
@@ -116,7 +117,7 @@ def chain_after_step(dt: float, X: np.ndarray, P: np.ndarray, L: np.ndarray) -> 
     battery_draw(bat, p / (v if v > 1.0 else 1.0) + seg(P, L, S_PRM)[2], dt, seg(P, L, S_BC), seg(P, L, S_SHAPE))
 
 
-class EscMotorChain:
+class EscMotorChain(WrenchOutputs):
     """Actuator path of an ``esc_motor`` vehicle with n rotors.
 
     Parameters
@@ -154,14 +155,15 @@ class EscMotorChain:
         self._esc_p = np.array([e.params for e in self.esc])
         self._cmd = np.zeros(n)
         self._out = np.array([float(e.encode(0.0, False)) for e in self.esc])
-        self._st = np.array([-1.0, 0.0, 0.0, 0.0, 0.0, 0.0])     # ESC period index, T, tx, ty, tz, h_z
+        self._esc_k = np.array([-1.0])                 # ESC period of the latched commands (−1: none)
+        self._wrench = np.zeros(5)
         self.bind(*pack_arrays(self.owners_x()), *pack_arrays(self.owners_p()))
 
     def owners_x(self) -> list[tuple[object, str]]:
         """The state arrays in slot order (``S_W`` … ``S_BAT``), as (object, attribute)."""
         m = self.motor
         return [(m, "_w"), (m, "_target"), (m, "omega_sq_mean"), (m, "omega_mean"), (m, "flags"),
-                (self, "_cmd"), (self, "_out"), (self, "_st"), (self.battery, "state")]
+                (self, "_cmd"), (self, "_out"), (self, "_esc_k"), (self, "_wrench"), (self.battery, "state")]
 
     def owners_p(self) -> list[tuple[object, str]]:
         """The constant arrays in slot order (``S_KV`` … ``S_SHAPE``), as (object, attribute)."""
@@ -172,15 +174,9 @@ class EscMotorChain:
     def bind(self, X: np.ndarray, rx: list, P: np.ndarray, rp: list) -> None:
         """Use buffers ``X``, ``P`` (``pack_arrays`` rows ``rx``, ``rp``) whose first rows are this
         chain's slots; rows a caller packed after them follow in the layout, X's then P's."""
-        nx, npc = len(self.owners_x()), N_SLOTS - len(self.owners_x())
-        rows = rx[:nx] + rp[:npc] + rx[nx:] + rp[npc:]
-        self.X, self.P, self.L = X, P, np.array(rows, dtype=np.int64).reshape(-1, 2)
+        nx = len(self.owners_x())
+        self.X, self.P, self.L = X, P, layout(rx, rp, nx, N_SLOTS - nx)
 
-    thrust = property(lambda self: float(self._st[1]), doc="Collective thrust [N] along body −z (FRD).")
-    tx = property(lambda self: float(self._st[2]), doc="Roll torque [N·m] FRD.")
-    ty = property(lambda self: float(self._st[3]), doc="Pitch torque [N·m] FRD.")
-    tz = property(lambda self: float(self._st[4]), doc="Yaw torque [N·m] FRD.")
-    h_rotor = property(lambda self: float(self._st[5]), doc="Rotor angular momentum along FRD z [N·m·s].")
 
     @property
     def motor_cmd(self) -> tuple[float, ...]:
@@ -227,7 +223,7 @@ class EscMotorChain:
         """Any latched command at a bound while armed, or a speed capped by the battery."""
         if self.motor.capped:
             return True
-        return self._st[0] >= 0 and any(x <= 0.0 or x >= 1.0 for x in self.motor_cmd) and any(self.motor_cmd)
+        return self._esc_k[0] >= 0 and any(x <= 0.0 or x >= 1.0 for x in self.motor_cmd) and any(self.motor_cmd)
 
     def pwm_us(self) -> tuple[int, ...]:
         """SERVO_OUTPUT_RAW values [µs] (DShot mapped onto 1000–2000)."""

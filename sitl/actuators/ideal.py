@@ -18,21 +18,22 @@ from typing import Sequence
 import numpy as np
 
 from mavlink_defs import geometry
-from mavlink_defs.jit import njit, pack_arrays, seg
+from mavlink_defs.jit import layout, njit, pack_arrays, seg
+from sitl.actuators.outputs import WrenchOutputs
 
 __all__ = ["IdealActuators", "ideal_update", "N_SLOTS"]
 
 # Slots of the packed buffers (``IdealActuators.owners_x``/``owners_p``): state X: wrench (T, tx, ty,
 # tz [FRD], h_z), rotor speeds, motor commands; constants P: effectiveness rows (n, 4) per unit
 # thrust, k, spins, (f_ref [N], I_r [kg·m²], ω_max² [rad²/s²]).
-S_ST, S_OMEGA, S_CMD, S_B, S_K, S_SPIN, S_PRM = range(7)
+S_WRENCH, S_OMEGA, S_CMD, S_B, S_K, S_SPIN, S_PRM = range(7)
 N_SLOTS = 7
 
 
 @njit
 def ideal_update(u: np.ndarray, armed: bool, X: np.ndarray, P: np.ndarray, L: np.ndarray) -> None:
     """Rotor thrust commands ``u`` (n,) [f_ref units] → applied wrench, rotor speeds (module doc)."""
-    st, om, mc = seg(X, L, S_ST), seg(X, L, S_OMEGA), seg(X, L, S_CMD)
+    st, om, mc = seg(X, L, S_WRENCH), seg(X, L, S_OMEGA), seg(X, L, S_CMD)
     if not armed:
         st[:] = 0.0
         om[:] = 0.0
@@ -59,7 +60,7 @@ def ideal_update(u: np.ndarray, armed: bool, X: np.ndarray, P: np.ndarray, L: np
     st[0], st[1], st[2], st[3], st[4] = T, tx, ty, tz, prm[1] * h
 
 
-class IdealActuators:
+class IdealActuators(WrenchOutputs):
     """Per-rotor thrust commands → SI wrench, applied as commanded.
 
     Parameters
@@ -84,12 +85,12 @@ class IdealActuators:
         self._k = np.array([r.k for r in rotors_true], dtype=float)
         self._spin = np.array([geometry.spin_sign(r.spin) for r in rotors_true], dtype=float)
         self._prm = np.array([float(thrust_max) / n, float(rotor_inertia), float(omega_max) ** 2])
-        self._st, self._om, self._mc = np.zeros(5), np.zeros(n), np.zeros(n)
+        self._wrench, self._om, self._mc = np.zeros(5), np.zeros(n), np.zeros(n)
         self.bind(*pack_arrays(self.owners_x()), *pack_arrays(self.owners_p()))
 
     def owners_x(self) -> list[tuple[object, str]]:
-        """State arrays in slot order (``S_ST`` … ``S_CMD``), as (object, attribute)."""
-        return [(self, "_st"), (self, "_om"), (self, "_mc")]
+        """State arrays in slot order (``S_WRENCH`` … ``S_CMD``), as (object, attribute)."""
+        return [(self, "_wrench"), (self, "_om"), (self, "_mc")]
 
     def owners_p(self) -> list[tuple[object, str]]:
         """Constant arrays in slot order (``S_B`` … ``S_PRM``), as (object, attribute)."""
@@ -97,14 +98,8 @@ class IdealActuators:
 
     def bind(self, X: np.ndarray, rx: list, P: np.ndarray, rp: list) -> None:
         """Use buffers ``X``, ``P`` whose first rows are these slots (``EscMotorChain.bind``)."""
-        rows = rx[:3] + rp[:4] + rx[3:] + rp[4:]
-        self.X, self.P, self.L = X, P, np.array(rows, dtype=np.int64).reshape(-1, 2)
+        self.X, self.P, self.L = X, P, layout(rx, rp, S_B, N_SLOTS - S_B)
 
-    thrust = property(lambda self: float(self._st[0]), doc="Collective thrust [N] along body −z (FRD).")
-    tx = property(lambda self: float(self._st[1]), doc="Roll torque [N·m] FRD.")
-    ty = property(lambda self: float(self._st[2]), doc="Pitch torque [N·m] FRD.")
-    tz = property(lambda self: float(self._st[3]), doc="Yaw torque [N·m] FRD.")
-    h_rotor = property(lambda self: float(self._st[4]), doc="Rotor angular momentum along FRD z [N·m·s].")
     rotor_omega = property(lambda self: tuple(self._om.tolist()), doc="(n,) rotor speeds [rad/s].")
     motor_cmd = property(lambda self: tuple(self._mc.tolist()), doc="(n,) thrust / f_ref, clipped to 0..1.")
 

@@ -10,10 +10,12 @@ from __future__ import annotations
 import math
 from typing import Protocol
 
+import numpy as np
+
 from mavlink_defs.frames import quat_multiply_f
 
 __all__ = [
-    "Plant", "q_ned_frd_from_enu_flu_f", "q_from_euler_f", "euler_from_q_f",
+    "Plant", "PackedState", "q_ned_frd_from_enu_flu_f", "q_from_euler_f", "euler_from_q_f",
     "rotate_f", "rotate_inv_f",
 ]
 
@@ -37,6 +39,30 @@ class Plant(Protocol):
     def ned_frd(self) -> tuple[tuple, tuple, tuple, tuple]: ...
 
     def set_mass(self, mass: float) -> None: ...
+
+
+class PackedState:
+    """Mixin of the plants: ``on_ground`` kept in ``flags[0]`` and constants set in place, so a
+    vehicle's packed buffers (``mavlink_defs.jit.pack_arrays``) may hold views of ``x``, ``flags``
+    and ``_params``."""
+
+    flags: np.ndarray
+
+    @property
+    def on_ground(self) -> bool:
+        """In contact with the ground (last step's contact)."""
+        return bool(self.flags[0])
+
+    @on_ground.setter
+    def on_ground(self, value: bool) -> None:
+        self.flags[0] = 1.0 if value else 0.0
+
+    def _set_params(self, c: np.ndarray) -> None:
+        """The kernels' constants vector, in place once it exists."""
+        if hasattr(self, "_params"):
+            self._params[:] = c
+        else:
+            self._params = c
 
 
 def q_from_euler_f(r: float, p: float, y: float) -> tuple[float, float, float, float]:

@@ -34,7 +34,7 @@ import numpy as np
 from mavlink_defs.jit import njit
 from sitl.environment.disturbances import paper_disturbance_enu_flu
 from mavlink_defs.constants import STANDARD_GRAVITY
-from sitl.plant.base import q_from_euler_f, q_ned_frd_from_enu_flu_f
+from sitl.plant.base import PackedState, q_from_euler_f, q_ned_frd_from_enu_flu_f
 from sitl.plant.integrate import rk4_combine, rk4_stage
 
 __all__ = ["EulerModel", "euler_deriv", "euler_rk4", "euler_step", "euler_advance"]
@@ -132,7 +132,7 @@ def euler_advance(t: float, h: float, x: np.ndarray, u: np.ndarray, c: np.ndarra
     flags[0] = 1.0 if og else 0.0
 
 
-class EulerModel:
+class EulerModel(PackedState):
     """Eq. 1 plant (see module docstring); state ``x`` (12,) float64, updated in place every step.
 
     Parameters
@@ -168,15 +168,6 @@ class EulerModel:
             self.x[2] = 0.0
         self._u = np.zeros(8)
 
-    @property
-    def on_ground(self) -> bool:
-        """On the ground plane (last step's contact)."""
-        return bool(self.flags[0])
-
-    @on_ground.setter
-    def on_ground(self, value: bool) -> None:
-        self.flags[0] = 1.0 if value else 0.0
-
     def set_mass(self, mass: float) -> None:
         """Change the mass [kg] (payload release)."""
         self.mass = float(mass)
@@ -185,10 +176,7 @@ class EulerModel:
         dist = self._dist.params if self._dist is not None else np.zeros(6)
         c = np.array([1.0 / self.mass, 1.0 / Ix, 1.0 / Iy, 1.0 / Iz, Iy - Iz, Iz - Ix, Ix - Iy,
                       *self._dl, *self._dr, *self._dq, quad, STANDARD_GRAVITY, *dist])
-        if hasattr(self, "_params"):
-            self._params[:] = c                    # in place: a vehicle's kernel may hold a view
-        else:
-            self._params = c
+        self._set_params(c)
 
     def deriv(self, t: float, x: Sequence[float], u: Sequence[float]) -> list:
         """ẋ as a list (``euler_deriv``); ``u`` = (T, τρ, τχ, τη FLU, h_r z up, wind ENU (3))."""

@@ -26,6 +26,7 @@ import numpy as np
 from mavlink_defs.jit import njit
 from sitl.environment.disturbances import paper_disturbance_enu_flu
 from mavlink_defs.constants import STANDARD_GRAVITY
+from sitl.plant.base import PackedState
 from sitl.plant.integrate import rk4_combine, rk4_stage
 
 __all__ = ["QuadRigidBody", "quat_deriv", "quat_rk4", "quat_step", "quat_advance"]
@@ -140,7 +141,7 @@ def quat_advance(t: float, h: float, x: np.ndarray, u: np.ndarray, c: np.ndarray
     flags[0] = 1.0 if og else 0.0
 
 
-class QuadRigidBody:
+class QuadRigidBody(PackedState):
     """6-DoF body (see module docstring); state ``x`` (13,) float64, updated in place every step.
 
     Parameters
@@ -177,15 +178,6 @@ class QuadRigidBody:
             self.x[2] = 0.0
         self._u = np.zeros(8)
 
-    @property
-    def on_ground(self) -> bool:
-        """On the pad (last step's contact)."""
-        return bool(self.flags[0])
-
-    @on_ground.setter
-    def on_ground(self, value: bool) -> None:
-        self.flags[0] = 1.0 if value else 0.0
-
     def set_mass(self, mass: float) -> None:
         """Change the mass [kg] (payload release; a point mass at the centre: J unchanged)."""
         self.mass = float(mass)
@@ -193,10 +185,7 @@ class QuadRigidBody:
         dist = self._dist.params if self._dist is not None else np.zeros(6)
         c = np.array([1.0 / self.mass, *self._dl, *self._dq, *self._dr, 1.0 / Jx, 1.0 / Jy,
                       1.0 / Jz, Jy - Jz, Jz - Jx, Jx - Jy, STANDARD_GRAVITY, *dist])
-        if hasattr(self, "_params"):
-            self._params[:] = c                    # in place: a vehicle's kernel may hold a view
-        else:
-            self._params = c
+        self._set_params(c)
 
     def deriv(self, t: float, x: Sequence[float], u: Sequence[float]) -> list:
         """ẋ as a list (``quat_deriv``); ``u`` = (T, tx, ty, tz, h_z, wind NED (3))."""
