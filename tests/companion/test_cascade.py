@@ -51,3 +51,18 @@ def test_command_filter_unwraps_yaw():
     for _ in range(200):
         x, _, _ = f.step((0.0, 0.0, -math.pi + 0.05))
     assert x[2] == pytest.approx(math.pi + 0.05, abs=1e-4)      # went the short way round
+
+
+def test_py_hypot_is_cpythons_math_hypot_to_the_bit():
+    # GIVEN finite pairs over 16 decades, signed zeros, subnormals, inf and NaN WHEN the tilt limit's
+    # kernel hypot runs THEN it equals CPython's math.hypot exactly (numba's libm hypot does not:
+    # ~0.2 % of these differ in the last bit, which would change a flight's numbers)
+    from companion.control.cascade import py_hypot
+    rng = np.random.default_rng(20261217)
+    a = (rng.standard_normal(20000) * 10.0 ** rng.uniform(-8, 8, 20000)).tolist()
+    b = (rng.standard_normal(20000) * 10.0 ** rng.uniform(-8, 8, 20000)).tolist()
+    special = [(0.0, -0.0), (3.0, 4.0), (1e-320, 3e-321), (5e-324, 0.0), (1e308, 1e308), (math.inf, 1.0),
+               (1.0, -math.inf)]
+    for x, y in list(zip(a, b)) + special:
+        assert py_hypot(x, y) == math.hypot(x, y), (x, y)
+    assert math.isnan(py_hypot(math.nan, 1.0))
