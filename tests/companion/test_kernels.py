@@ -145,10 +145,11 @@ def _case_cascade(rng: np.random.Generator) -> list:
     for _ in range(4 * N_CALLS):
         ux, uy, uz = (rng.standard_normal(3) * 10.0 ** rng.uniform(-3, 2, 3)).tolist()
         a, b, c, d, e = rng.uniform(-3.5, 3.5, 5).tolist()
-        out += [py_hypot(ux, uy), tilt_limit(ux, uy, uz, 0.7, 0.98), thrust_attitude_from_force(ux, uy, abs(uz), a),
+        out += [tilt_limit(ux, uy, uz, 0.7, 0.98), thrust_attitude_from_force(ux, uy, abs(uz), a),
                 wrap_pi(a * 3.0), euler_rates_from_body_rates(a, b, c, d, e),
                 body_rates_from_euler_rates(a, b, c, d, e), quat_from_euler_zyx(a, b, c)]
-    return out
+    xy = rng.standard_normal((2, 4000)) * 10.0 ** rng.uniform(-6, 6, (2, 4000))   # libm's hypot differs in ~0.2 %
+    return out + [py_hypot(x, y) for x, y in xy.T.tolist()]
 
 
 def _case_controller_steps(rng: np.random.Generator) -> list:
