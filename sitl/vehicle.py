@@ -264,8 +264,8 @@ class SimVehicle:
 
     def _advance(self, T: float, tx: float, ty: float, tz: float, hz: float) -> None:
         dt = self.dt
-        wn, we, wd = self.wind.ned
-        plant_tick(self._b, self._quat, self._held, self.t, dt, T, tx, ty, tz, hz, wn, we, wd, self._X, self._P,
+        w = self.wind.ned
+        plant_tick(self._b, self._quat, self._held, self.t, dt, T, tx, ty, tz, hz, w[0], w[1], w[2], self._X, self._P,
                    self._L)
         self.wind.step()
         if not self.ideal:
