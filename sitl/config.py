@@ -89,6 +89,10 @@ class Sensors:
     ekf_gps_p_noise: float = field(0.5, range=(0.01, 10.0))    # m, EKF2_GPS_P_NOISE
     ekf_gps_v_noise: float = field(0.3, range=(0.01, 5.0))     # m/s, EKF2_GPS_V_NOISE
     ekf_gyr_noise: float = field(0.015, range=(0.0001, 1.0))   # rad/s, EKF2_GYR_NOISE
+    ekf_gyr_bias_init: float = field(0.0, range=(0.0, 1.0))    # rad/s, EKF2_GBIAS_INIT (0: no gyro-bias states)
+    ekf_gyr_bias_noise: float = field(0.001, range=(0.0, 1.0))  # rad/s², EKF2_GYR_B_NOISE
+    ekf_gyr_bias_lim: float = field(0.15, range=(0.0, 1.0))    # rad/s, EKF2_GYR_B_LIM
+    ekf_preflight_s: float = field(0.0, range=(0.0, 600.0))    # s, EKF2 at rest before the first sample (covariance warm-up)
     ekf_tau_vel: float = field(0.25, range=(0.0, 10.0))        # s, EKF2_TAU_VEL (output predictor)
     ekf_tau_pos: float = field(0.25, range=(0.0, 10.0))        # s, EKF2_TAU_POS (output predictor)
     baro_rate_hz: float = field(0.0, range=(0.0, 200.0))       # Hz, baro fused into the height (0: no baro)

@@ -13,13 +13,25 @@ Structure (PX4 at 02e73e3b):
   position σ = max(h_acc, EKF2_GPS_P_NOISE) (height max(v_acc, 1.5·EKF2_GPS_P_NOISE)), velocity
   σ = max(s_acc, EKF2_GPS_V_NOISE) (``gps_control.cpp``, ``gnss_height_control.cpp``). This is the
   translational part of EKF2 with its output predictor (no fusion-horizon delay: the airframe sets
-  EKF2_GPS_DELAY 0). EKF2's bias states and baro aiding are left out.
+  EKF2_GPS_DELAY 0). Process noise enters as EKF2 applies it, σ² dt² per prediction of EKF2_PREDICT_US
+  (``covariance.cpp``), not per IMU sample.
 - Tilt: the estimated attitude integrates the noisy gyro, so it carries a tilt error δ (world-frame
   rotation vector) that makes the measured acceleration rotate by δ: e = (−g δ_y, g δ_x) [m/s²] in
   N, E. With GNSS in use EKF2 does not fuse gravity (``gravity_fusion.cpp``:
   ``!isHorizontalAidingActive()``), so tilt is observed only through velocity: the N and E filters
   carry e as a third state (random walk with EKF2_GYR_NOISE · g) and each fusion feeds the
   estimated e back into δ and resets it (error-state form).
+- Gyro bias (``ekf_gyr_bias_init`` > 0): EKF2's gyro_bias states (EKF2_GBIAS_INIT, EKF2_GYR_B_NOISE,
+  EKF2_GYR_B_LIM; ``covariance.cpp``, ``ekf_helper.cpp`` ``updateIMUBiasInhibit``: learned in flight).
+  SIH's gyro has no bias, but its white noise walks the tilt, and the filter reads part of that walk
+  as bias: the N and E filters carry c = ė [m/s³] as a fourth state, moved after each fusion into a
+  body-frame bias estimate b̂ (limited to EKF2_GYR_B_LIM) that the attitude integration subtracts.
+  The covariance of c is kept per world axis (exact while the heading holds, as in the spiral).
+  Accelerometer-bias states are not modelled: SIH's accelerometer has no bias either, and in level
+  flight a horizontal accelerometer bias enters the velocity exactly as the tilt does (only their sum
+  is observable), so they add nothing the tilt state does not already carry.
+- Start: EKF2 runs from boot and the reference flights arm about 7 s later, so ``ekf_preflight_s``
+  warms the covariance up at rest before the first sample (``AxisKalman.warm_up``).
 - Height: with ``baro_rate_hz`` > 0, SIH's barometer (``SensorBaroSim``: 20 Hz, 1 Pa white, no
   drift) is fused into the down axis as EKF2 does with EKF2_HGT_REF 1 (GNSS) and EKF2_BARO_CTRL 1
   (``baro_height_control.cpp``): observation baro − b with variance EKF2_BARO_NOISE² + var(b), the
@@ -68,12 +80,20 @@ def gnss_observation_std(h_acc: float, v_acc: float, s_acc: float, p_noise: floa
 
 
 class AxisKalman:
-    """One NED axis: states (p [m], v [m/s], e [m/s²]), e the acceleration error from the tilt estimate.
+    """One NED axis: states (p [m], v [m/s], e [m/s²][, c [m/s³]]), e the acceleration error from the tilt estimate.
 
     v̇ = a_meas − e; e is a random walk of density (g · gyro_noise)² (EKF2_GYR_NOISE as rad/s per
-    EKF prediction, as EKF2 models it); ``gyro_noise = 0`` (vertical axis) keeps e at 0. After each
-    fusion the caller moves ``e`` into the attitude (``take_tilt``) and the state restarts at 0
-    with its covariance kept (error-state reset).
+    EKF prediction, as EKF2 models it); ``gyro_noise = 0`` (vertical axis) keeps e at 0. With
+    ``gyro_bias_init`` > 0 a fourth state c = ė [m/s³] is the tilt rate the gyro-bias error drives
+    (g · δb_gyro, EKF2's gyro_bias states: initial σ EKF2_GBIAS_INIT, process noise EKF2_GYR_B_NOISE
+    added while var < EKF2_GYR_NOISE², ``covariance.cpp`` ``predictCovariance``). After each fusion
+    the caller moves ``e`` into the attitude (``take_tilt``) and ``c`` into its gyro-bias estimate
+    (``take_bias``); the states restart at 0 with their covariance kept (error-state reset).
+
+    Process noise as EKF2 applies it (``covariance.cpp``, ``PredictCovariance`` of
+    ``python/ekf_derivation/derivation.py``): σ² · dt² per prediction of dt = EKF2_PREDICT_US for
+    the acceleration (EKF2_ACC_NOISE, into v), the gyro (into e) and the gyro bias (into c), i.e. a
+    variance rate σ² · ``predict_dt`` whatever rate ``predict`` is called at.
 
     Parameters
     ----------
@@ -85,21 +105,30 @@ class AxisKalman:
         EKF2_GYR_NOISE [rad/s]. ``predict_dt`` [s]: EKF2's prediction period (EKF2_PREDICT_US).
     p0, v0 : float
         Initial state; the initial covariance is the observation variance.
+    gyro_bias_init, gyro_bias_noise : float
+        EKF2_GBIAS_INIT [rad/s] (0: no gyro-bias state) and EKF2_GYR_B_NOISE [rad/s²].
     """
 
-    __slots__ = ("_P", "_q2", "_qe2", "_rp2", "_rv2", "e", "p", "v")
+    __slots__ = ("_P", "_F", "_q2", "_qe2", "_qc2", "_ce2", "_rp2", "_rv2", "_n", "c", "e", "p", "v")
 
     def __init__(self, acc_noise: float, pos_std: float, vel_std: float, gyro_noise: float = 0.0, p0: float = 0.0,
-                 v0: float = 0.0, predict_dt: float = EKF2_PREDICT_S) -> None:
-        self.p, self.v, self.e = float(p0), float(v0), 0.0
-        self._q2 = float(acc_noise) ** 2
-        self._qe2 = (STANDARD_GRAVITY * float(gyro_noise)) ** 2 * float(predict_dt)   # per second of prediction
+                 v0: float = 0.0, predict_dt: float = EKF2_PREDICT_S, gyro_bias_init: float = 0.0,
+                 gyro_bias_noise: float = 0.0) -> None:
+        g, pdt = STANDARD_GRAVITY, float(predict_dt)
+        self.p, self.v, self.e, self.c = float(p0), float(v0), 0.0, 0.0
+        self._q2 = float(acc_noise) ** 2 * pdt              # m²/s³: velocity variance per second of prediction
+        self._qe2 = (g * float(gyro_noise)) ** 2 * pdt      # per second of prediction
+        self._qc2 = (g * float(gyro_bias_noise)) ** 2 * pdt
+        self._ce2 = (g * float(gyro_noise)) ** 2            # c's variance below which EKF2 adds its process noise
         self._rp2, self._rv2 = float(pos_std) ** 2, float(vel_std) ** 2
-        self._P = np.diag([self._rp2, self._rv2, self._qe2 * 100.0])
+        self._n = 4 if gyro_bias_init > 0.0 else 3
+        diag = [self._rp2, self._rv2, self._qe2 * 100.0, (g * float(gyro_bias_init)) ** 2][:self._n]
+        self._P = np.diag(diag)
+        self._F = np.eye(self._n)
 
     @property
     def covariance(self):
-        """The (3, 3) covariance of (p, v, e)."""
+        """The (n, n) covariance of (p, v, e[, c])."""
         return self._P.copy()
 
     def predict(self, acc: float, dt: float) -> None:
@@ -107,17 +136,31 @@ class AxisKalman:
         a = acc - self.e
         self.p += self.v * dt + 0.5 * a * dt * dt
         self.v += a * dt
-        F = np.array([[1.0, dt, -0.5 * dt * dt], [0.0, 1.0, -dt], [0.0, 0.0, 1.0]])
-        G = np.array([0.5 * dt * dt, dt, 0.0])
-        self._P = F @ self._P @ F.T + self._q2 * np.outer(G, G)
-        self._P[2, 2] += self._qe2 * dt
+        self.e += self.c * dt
+        F = self._F
+        F[0, 1], F[0, 2], F[1, 2] = dt, -0.5 * dt * dt, -dt
+        if self._n == 4:
+            F[2, 3], F[1, 3], F[0, 3] = dt, -0.5 * dt * dt, -dt * dt * dt / 6.0
+        P = F @ self._P @ F.T
+        P[0, 0] += self._q2 * dt * dt * dt * 0.25
+        P[0, 1] += self._q2 * dt * dt * 0.5
+        P[1, 0] = P[0, 1]
+        P[1, 1] += self._q2 * dt
+        P[2, 2] += self._qe2 * dt
+        if self._n == 4 and P[3, 3] < self._ce2:
+            P[3, 3] += self._qc2 * dt
+        self._P = P
 
     def _fuse(self, idx: int, z: float, r2: float) -> None:
         P = self._P
         s = P[idx, idx] + r2
         k = P[:, idx] / s
-        x = np.array([self.p, self.v, self.e]) + k * (z - (self.p, self.v)[idx])
-        self.p, self.v, self.e = float(x[0]), float(x[1]), float(x[2])
+        innov = z - (self.p, self.v)[idx]
+        self.p += float(k[0]) * innov
+        self.v += float(k[1]) * innov
+        self.e += float(k[2]) * innov
+        if self._n == 4:
+            self.c += float(k[3]) * innov
         self._P = P - np.outer(k, P[idx, :])
 
     def fuse_position(self, z: float, var: float | None = None) -> None:
@@ -128,10 +171,28 @@ class AxisKalman:
         """Scalar update with a velocity observation z [m/s]."""
         self._fuse(1, z, self._rv2)
 
+    def warm_up(self, seconds: float, dt: float, fuse_dt: float) -> None:
+        """The covariance after ``seconds`` [s] at rest before the first sample (EKF2 runs from boot):
+        predicted every ``dt`` [s], fused with position and velocity every ``fuse_dt`` [s] at zero
+        innovation, so the state (p, v, e, c) is left as it was."""
+        p, v = self.p, self.v
+        every = max(1, round(fuse_dt / dt))
+        for k in range(round(seconds / dt)):
+            self.predict(0.0, dt)
+            if k % every == 0:
+                self.fuse_position(self.p)
+                self.fuse_velocity(self.v)
+        self.p, self.v = p, v
+
     def take_tilt(self) -> float:
         """The estimated acceleration error [m/s²], moved out of the filter (state reset to 0)."""
         e, self.e = self.e, 0.0
         return e
+
+    def take_bias(self) -> float:
+        """The estimated tilt rate of the gyro-bias error [m/s³], moved out of the filter (reset to 0)."""
+        c, self.c = self.c, 0.0
+        return c
 
 
 class OutputPredictor:

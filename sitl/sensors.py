@@ -112,6 +112,9 @@ class _Ekf2Sih:
         self._rp, self._rv = gnss_observation_std(*cfg.gps_accuracy, cfg.ekf_gps_p_noise, cfg.ekf_gps_v_noise)
         self._qa, self._qg = cfg.ekf_acc_noise, cfg.ekf_gyr_noise
         self._tilt = [0.0, 0.0]     # world-frame tilt error of the attitude estimate (rotation vector x, y) [rad]
+        self._gb = [0.0, 0.0]       # EKF2's gyro-bias estimate, body x, y [rad/s] (ekf_gyr_bias_init > 0)
+        self._gbias = (cfg.ekf_gyr_bias_init, cfg.ekf_gyr_bias_noise, cfg.ekf_gyr_bias_lim)
+        self._preflight = cfg.ekf_preflight_s
         self._satt = math.radians(cfg.attitude_std_deg)
         self._hdg = (HeadingError(cfg.ekf_heading_std, cfg.ekf_heading_tau, cfg.ekf_heading_smooth_s)
                      if cfg.ekf_heading_std > 0.0 else None)
@@ -145,11 +148,17 @@ class _Ekf2Sih:
         acc = (a[0] + sa[0] * n[3], a[1] + sa[1] * n[4], a[2] + sa[2] * n[5])
         if not self._kf:
             gyr = (self._qg, self._qg, 0.0)       # tilt couples into N and E only
-            self._kf = [AxisKalman(self._qa, self._rp[i], self._rv[i], gyr[i], p[i], v[i]) for i in range(3)]
+            gbi, gbn, _ = self._gbias
+            gb = (gbi, gbi, 0.0)
+            self._kf = [AxisKalman(self._qa, self._rp[i], self._rv[i], gyr[i], p[i], v[i], EKF2_PREDICT_S, gb[i], gbn)
+                        for i in range(3)]
             self._op = [OutputPredictor(*self._tau, EKF2_PREDICT_S, p[i], v[i]) for i in range(3)]
+            for kf in self._kf:
+                kf.warm_up(self._preflight, self._imu_dt, self._gps_dt)
         else:
-            # the attitude estimate integrates the gyro noise: world-frame tilt error grows by R(q)·n_g·dt
-            gw = rotate_frd_to_ned(q, *ng)
+            # the attitude estimate integrates the gyro noise less its bias estimate: world-frame tilt
+            # error grows by R(q)·(n_g − b̂)·dt
+            gw = rotate_frd_to_ned(q, ng[0] - self._gb[0], ng[1] - self._gb[1], ng[2])
             self._tilt[0] += gw[0] * dt
             self._tilt[1] += gw[1] * dt
         if self._hdg is not None:
@@ -160,7 +169,7 @@ class _Ekf2Sih:
             self._op[i].predict(an[i] + g - self._kf[i].e, dt)
             self._kf[i].predict(an[i] + g, dt)
         if is_due(t, self._t_gps, self._gps_dt):
-            self._fuse_gnss(t, p, v, draw(6))
+            self._fuse_gnss(t, q, p, v, draw(6))
             q_est = quat_multiply_f(*self._yq, *quat_multiply_f(*tilt_quaternion(*self._tilt), *q))
         if self._bb is not None and is_due(t, self._t_baro, self._baro[0]):
             self._fuse_baro(t, p[2], draw(1)[0])
@@ -187,8 +196,9 @@ class _Ekf2Sih:
         bb.fuse(z - kf.p, r2 + kf.covariance[0, 0])
         kf.fuse_position(obs, var)
 
-    def _fuse_gnss(self, t, p, v, m) -> None:
-        """Fuse one GNSS sample (noise ``m``, 6 N(0, 1)); move the estimated tilt into the attitude error."""
+    def _fuse_gnss(self, t, q, p, v, m) -> None:
+        """Fuse one GNSS sample (noise ``m``, 6 N(0, 1)); move the estimated tilt into the attitude error
+        and the estimated gyro-bias error into the bias estimate."""
         self._t_gps = t
         for i, kf in enumerate(self._kf):
             kf.fuse_position(p[i] + self._sgp[i] * m[i])
@@ -197,6 +207,18 @@ class _Ekf2Sih:
         e_n, e_e = self._kf[0].take_tilt(), self._kf[1].take_tilt()   # e = (−g δ_y, g δ_x)
         self._tilt[0] -= e_e / g
         self._tilt[1] += e_n / g
+        if self._gbias[0] > 0.0:
+            self._take_gyro_bias(q)
+
+    def _take_gyro_bias(self, q) -> None:
+        """Move c = (g·δb_y, −g·δb_x) (world) into the body-frame gyro-bias estimate, limited to
+        EKF2_GYR_B_LIM (``Ekf::constrainStates``)."""
+        g, lim = STANDARD_GRAVITY, self._gbias[2]
+        c_n, c_e = self._kf[0].take_bias(), self._kf[1].take_bias()
+        qi = (q[0], -q[1], -q[2], -q[3])
+        bx, by, _ = rotate_frd_to_ned(qi, c_e / g, -c_n / g, 0.0)     # world correction → body
+        self._gb[0] = min(max(self._gb[0] + bx, -lim), lim)
+        self._gb[1] = min(max(self._gb[1] + by, -lim), lim)
 
 
 @njit
