@@ -40,6 +40,8 @@ __all__ = [
     "Sourced",
     "StepSeries",
     "Summary",
+    "assemble",
+    "make_contract",
     "evaluate",
     "format_sources",
     "metrics_phase",
@@ -119,7 +121,7 @@ def _max_distance(p: NDArray, p_d: NDArray, rows: NDArray | slice, chunk: int = 
             a, b = a[mask[lo:lo + chunk]], b[mask[lo:lo + chunk]]
         if len(a):
             best.append(np.linalg.norm(a - b, axis=1).max())
-    return float(max(best))
+    return float(np.max(np.array(best)))     # NaN-propagating, whatever the chunks (Python's max is not)
 
 
 def metrics_phase(phase: NDArray) -> tuple[NDArray, str]:
@@ -163,13 +165,22 @@ def evaluate(s: StepSeries, truth: TruthSeries | None, sel: NDArray) -> Sourced:
     del e_pos
     settled_from = float(ts) if np.isfinite(ts) else None
     after = None if settled_from is None else t >= settled_from
-    est, est_settled = source_stats((s.p_est, s.p_d, s.euler_est, s.euler_cmd), rows, after)
+    est = source_stats((s.p_est, s.p_d, s.euler_est, s.euler_cmd), rows, after)
+    true = source_stats(prim, rows, after) if p_true is not None else None
+    raw = source_stats((p, s.p_d, eu, s.euler_raw), rows, axes=range(3, 6))[0]
+    return Sourced(source=source, p=p, euler=eu, contract=make_contract(source, settled_from, est, true, raw), notes=notes)
+
+
+def make_contract(source: str, settled_from: float | None, est: tuple[dict, dict | None],
+             true: tuple[dict, dict | None] | None, raw: dict) -> dict:
+    """The contract dict (``CONTRACT_KEYS``) from the (whole, settled) per-axis dicts of the
+    estimate and of truth (None: no truth), and the raw command's attitude dict."""
     c: dict = {"metrics_source": source, "truth": None, "truth_settled": None, "settled_from_s": settled_from,
-               "estimate": est, "estimate_settled": est_settled}
-    if p_true is not None:
-        c["truth"], c["truth_settled"] = source_stats(prim, rows, after)
-    c["attitude_raw"] = source_stats((p, s.p_d, eu, s.euler_raw), rows, axes=range(3, 6))[0]
-    return Sourced(source=source, p=p, euler=eu, contract=c, notes=notes)
+               "estimate": est[0], "estimate_settled": est[1]}
+    if true is not None:
+        c["truth"], c["truth_settled"] = true
+    c["attitude_raw"] = raw
+    return c
 
 
 def _cell(d: dict | None, axis: str, key: str) -> str:
@@ -230,29 +241,41 @@ def summarize(s: StepSeries, truth: TruthSeries | None, window_s: tuple[float, f
     mask, phase_name = metrics_phase(s.phase)
     src = evaluate(s, truth, mask)
     sel = _rows(mask)
-    extra: dict = {"metrics_notes": ([note] if note else []) + src.notes}
     window = window_s
+    whole = None
     if phase_name == "spiral":
         t_sp = s.t[sel][0]
         window = (t_sp + window[0], t_sp + window[1])
-        extra["whole_flight"] = compute_metrics(s.t, src.p, s.p_d, src.euler, s.euler_cmd).to_json()
+        whole = compute_metrics(s.t, src.p, s.p_d, src.euler, s.euler_cmd).to_json()
     m = compute_metrics(s.t[sel], src.p[sel], s.p_d[sel], src.euler[sel], s.euler_cmd[sel], u=s.u[sel],
                         window=window, require_window=require_window)
+    return assemble(m, src.contract, ([note] if note else []) + src.notes, phase_name, whole,
+                    lambda: check_window(s.t[sel], window), _max_distance(src.p, s.p_d, sel))
+
+
+def assemble(m: FlightMetrics, contract: dict, notes: list[str], phase_name: str, whole: dict | None,
+             check, max_error: float) -> Summary:
+    """The ``Summary`` from the metrics phase's ``m``, the contract dict, the notes, the whole
+    flight's metrics JSON (None: the phase is the flight), ``check`` (raises ``WindowNotCovered``
+    saying why the steady window is not covered) and the max position error [m]."""
+    extra: dict = {"metrics_notes": notes}
+    if whole is not None:
+        extra["whole_flight"] = whole
     mj = m.to_json()
     steady = mj.pop("window")
     extra["steady_window_s"] = steady.pop("range_s")
     if not steady.pop("covered"):
         try:
-            check_window(s.t[sel], window)
+            check()
         except WindowNotCovered as e:
             extra["steady_window_note"] = str(e)
         steady = {}
     # "metrics" and "steady" hold the per-axis errors only (issue 3's shape); the rest goes beside
     extra["details"] = {k: v for k, v in mj.items() if k not in AXES}
     extra["phase_metrics"] = phase_name
-    extra["max_position_error_m"] = _max_distance(src.p, s.p_d, sel)
+    extra["max_position_error_m"] = max_error
     return Summary(table=m, metrics={a: mj[a] for a in AXES}, steady=steady, extra=extra,
-                   contract={k: src.contract[k] for k in CONTRACT_KEYS})
+                   contract={k: contract[k] for k in CONTRACT_KEYS})
 
 
 def metrics_text(contract: dict, steady: dict, extra: dict) -> str:

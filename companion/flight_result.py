@@ -15,7 +15,7 @@ import numpy as np
 from companion.errors import CompanionError
 from mavlink_defs.timebase import US_PER_S
 
-__all__ = ["FlightResult", "read_truth_for", "build_result", "MAX_TRACKING_ERROR_M"]
+__all__ = ["FlightResult", "read_truth_for", "build_result", "step_metrics", "MAX_TRACKING_ERROR_M"]
 
 MAX_TRACKING_ERROR_M = 1.0   # m: above this (over the metrics phase) a flight did not fly its trajectory
 
@@ -56,30 +56,52 @@ class FlightResult:
 
 
 def read_truth_for(truth_records, sitl_log: str | None):
-    """(TruthSeries or None, note): the in-process SITL's truth records, or the bundled SITL's file."""
-    from companion.truth import read_truth, truth_from_records
+    """(truth or None, note): the in-process SITL's truth records, or the bundled SITL's file,
+    streamed into a ``companion.truth_log.TruthLog`` (on disk: ``TruthSeries.at``'s values)."""
+    from companion.truth_log import read_truth_log, truth_log_from_records
     if truth_records is not None:
-        return truth_from_records(truth_records()), None
+        return truth_log_from_records(truth_records()), None
     if sitl_log is None:
         return None, None            # a foreign autopilot (--connect): no truth exists
     try:
-        return read_truth(sitl_log), None
+        return read_truth_log(sitl_log), None
     except Exception as e:  # noqa: BLE001 - a SITL killed mid-flight leaves a file mcap cannot read
         return None, f"the SITL's recording could not be read ({type(e).__name__}: {e})"
 
 
+def step_metrics(steps, truth, window_s, in_memory: bool = False):
+    """(``flight_metrics.Summary``, {"median", "p99"} controller step time [µs]) of a ``StepLog``.
+
+    Streamed over the log's chunks (``companion.flight_stream``, ``stream_stats``: memory that
+    does not grow with the flight), or ``in_memory``: every column loaded and handed to
+    ``summarize``, ``np.median`` and ``np.percentile`` (the values are the same bit for bit)."""
+    n = len(steps)
+    if in_memory:
+        from companion.flight_metrics import summarize
+        st = np.concatenate(list(steps.step_times())) * US_PER_S
+        return (summarize(steps.series(), truth[0], window_s, truth[1]),
+                {"median": float(np.median(st)), "p99": float(np.percentile(st, 99))})
+    from companion.flight_stream import summarize_log
+    from companion.stream_stats import median, percentile
+
+    def st_us():
+        return (c * US_PER_S for c in steps.step_times())     # [µs], a chunk at a time
+    sm = summarize_log(steps, truth[0], window_s, truth[1])
+    return sm, {"median": median(st_us, n), "p99": percentile(st_us, n, 99)}
+
+
 def build_result(names: tuple[str, str, str], run, steps, truth, window_s, extra_facts: dict,
-                 wall_s: float, log: str | None) -> FlightResult:
-    """The ``FlightResult`` of a finished ``FlightRun`` whose steps ``steps`` (a ``StepLog``) kept."""
+                 wall_s: float, log: str | None, in_memory: bool = False) -> FlightResult:
+    """The ``FlightResult`` of a finished ``FlightRun`` whose steps ``steps`` (a ``StepLog``) kept;
+    its metrics by ``step_metrics`` (``in_memory``: the arrays whole, same values)."""
     if not len(steps):
         raise CompanionError("the flight ended before any controller step")
-    from companion.flight_metrics import summarize
-    st = steps.step_times() * US_PER_S
-    n_steps = len(steps)
-    sm = summarize(steps.series(release=True), truth[0], window_s, truth[1])   # the log is not needed after
+    sm, step_us = step_metrics(steps, truth, window_s, in_memory)
     extra = sm.extra
-    extra["controller_step_us"] = {"median": float(np.median(st)), "p99": float(np.percentile(st, 99))}
-    extra["steps"] = n_steps
+    if steps.error:
+        extra["metrics_notes"].append(steps.error)
+    extra["controller_step_us"] = step_us
+    extra["steps"] = len(steps)
     if run.payload is not None and run.payload.to_json() is not None:
         extra["payload_release"] = run.payload.to_json()
     extra.update(extra_facts)

@@ -26,6 +26,7 @@ __all__ = [
     "WindowNotCovered",
     "axis_error",
     "axis_stats",
+    "check_span",
     "check_window",
     "compute_metrics",
     "error_axes",
@@ -34,6 +35,7 @@ __all__ = [
     "overshoot",
     "settling_time",
     "source_stats",
+    "stats_json",
     "tracking_errors",
 ]
 
@@ -89,10 +91,16 @@ def check_window(t: ArrayLike, window: tuple[float, float]) -> None:
     sampled at h is at 30 − h); an empty or reversed window is not covered either.
     """
     t = np.asarray(t, dtype=float)
-    w0, w1 = float(window[0]), float(window[1])
     tol = 1.5 * float(np.median(np.diff(t))) if t.size > 1 else 0.0
-    if t.size < 2 or not w0 < w1 or w0 < t[0] - tol or w1 > t[-1] + tol:
-        have = f"[{t[0]:.2f}, {t[-1]:.2f}] s" if t.size else "no samples"
+    check_span(t.size, t[0] if t.size else None, t[-1] if t.size else None, tol, window)
+
+
+def check_span(n: int, first: float | None, last: float | None, tol: float, window: tuple[float, float]) -> None:
+    """``check_window`` from the samples' count ``n``, ``first`` and ``last`` times [s] and its
+    slack ``tol`` [s] (1.5 × the median sample period; 0 for fewer than 2 samples)."""
+    w0, w1 = float(window[0]), float(window[1])
+    if n < 2 or not w0 < w1 or w0 < first - tol or w1 > last + tol:
+        have = f"[{first:.2f}, {last:.2f}] s" if n else "no samples"
         raise WindowNotCovered(f"window [{w0:g}, {w1:g}] s is not covered by the flight's {have}")
 
 
@@ -117,10 +125,15 @@ def tracking_errors(p: ArrayLike, p_d: ArrayLike, euler: ArrayLike, euler_d: Arr
     return e
 
 
+def stats_json(stats: AxisStats) -> dict[str, float | None]:
+    """{rmse, mae, max, mean} of one axis's statistics; NaN → None."""
+    st = stats.to_json()
+    return {k: (st[k] if np.isfinite(st[k]) else None) for k in ("rmse", "mae", "max", "mean")}
+
+
 def _json_stats(e: np.ndarray) -> dict[str, float | None]:
     """{rmse, mae, max, mean} of one error column; NaN → None."""
-    st = axis_stats(e).to_json()
-    return {k: (st[k] if np.isfinite(st[k]) else None) for k in ("rmse", "mae", "max", "mean")}
+    return stats_json(axis_stats(e))
 
 
 def error_axes(e: ArrayLike, axes: tuple[str, ...] = AXES) -> dict[str, dict[str, float | None]]:

@@ -36,7 +36,7 @@ from mavlink_defs.frames import (
 from mavlink_defs.recording import topic_names
 from mavlink_defs.timebase import s_from_us, us_from_ns
 
-__all__ = ["TRUTH_TOPIC", "TruthSeries", "read_truth", "truth_from_records"]
+__all__ = ["TRUTH_TOPIC", "TruthSeries", "check_covered", "read_truth", "truth_from_records", "truth_row"]
 
 TRUTH_TOPIC = topic_names.SITL_TRUTH
 AT_CHUNK = 16384      # query times per chunk of ``TruthSeries.at`` (bounds its temporaries: ~5 MB)
@@ -71,11 +71,7 @@ class TruthSeries:
         whatever the flight's length (the values do not depend on the chunking).
         """
         tq = np.asarray(t_us, dtype=np.int64)
-        if len(self.t_us) < 2 or tq.min() < self.t_us[0] or tq.max() > self.t_us[-1]:
-            span = (f"[{s_from_us(self.t_us[0]):.3f}, {s_from_us(self.t_us[-1]):.3f}] s" if len(self.t_us)
-                    else "nothing")
-            raise TruthNotCovered(f"the truth channel covers {span}, the metrics need "
-                                  f"[{s_from_us(tq.min()):.3f}, {s_from_us(tq.max()):.3f}] s")
+        check_covered(len(self.t_us), self.t_us[0] if len(self.t_us) else 0, self.t_us[-1] if len(self.t_us) else 0, tq)
         p = np.empty((tq.size, 3))
         eu = np.empty((tq.size, 3))
         for lo in range(0, tq.size, AT_CHUNK):
@@ -97,16 +93,28 @@ class TruthSeries:
         return p, np.array([euler_from_quat(qq) for qq in q]).reshape(-1, 3)
 
 
+def check_covered(n: int, first_us: int, last_us: int, tq: NDArray) -> None:
+    """Raise ``TruthNotCovered`` unless ``n`` ≥ 2 truth samples spanning [``first_us``, ``last_us``]
+    [µs] cover the times ``tq`` [µs]."""
+    if n < 2 or tq.min() < first_us or tq.max() > last_us:
+        span = f"[{s_from_us(first_us):.3f}, {s_from_us(last_us):.3f}] s" if n else "nothing"
+        raise TruthNotCovered(f"the truth channel covers {span}, the metrics need "
+                              f"[{s_from_us(tq.min()):.3f}, {s_from_us(tq.max()):.3f}] s")
+
+
+def truth_row(t_ns: int, d: dict) -> tuple[int, NDArray, NDArray, NDArray, NDArray]:
+    """(t_us [µs], p, v ENU [m, m/s], q FLU→ENU, q̇ [1/s]) of one ``/sitl/truth`` record (NED/FRD)."""
+    qq = q_enu_flu_from_ned_frd(d["q"])
+    return (us_from_ns(t_ns), enu_from_ned(d["p_ned"]), enu_from_ned(d["v_ned"]), qq,
+            0.5 * quat_multiply(qq, (0.0, *flu_from_frd(d["omega_frd"]))))   # q̇ = ½ q ⊗ (0, ω_body)
+
+
 def truth_from_records(records: Iterable[tuple[int, dict]]) -> TruthSeries:
     """TruthSeries from ``(log_time_ns, /sitl/truth dict)`` pairs (NED/FRD → ENU/FLU)."""
     t, p, v, q, qd = [], [], [], [], []
     for t_ns, d in records:
-        t.append(us_from_ns(t_ns))
-        p.append(enu_from_ned(d["p_ned"]))
-        v.append(enu_from_ned(d["v_ned"]))
-        qq = q_enu_flu_from_ned_frd(d["q"])
-        q.append(qq)
-        qd.append(0.5 * quat_multiply(qq, (0.0, *flu_from_frd(d["omega_frd"]))))   # q̇ = ½ q ⊗ (0, ω_body)
+        for out, x in zip((t, p, v, q, qd), truth_row(t_ns, d)):
+            out.append(x)
     order = np.argsort(np.asarray(t, dtype=np.int64), kind="stable")
 
     def a(x, width):

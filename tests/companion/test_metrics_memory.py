@@ -1,9 +1,9 @@
-"""Post-flight metrics in bounded memory, value for value (issue 14: a 600 s flight under 300 MB).
+"""Post-flight metrics in memory that does not grow with the flight (issue 14: flat companion memory).
 
-A 600 s flight at 500 Hz keeps 300k steps (55 MB in ``StepLog``). The metrics used to copy them
-all once more (``series``), interpolate truth for every step at once and hold (n, 6) error arrays:
-a 366.9 MB peak. Now ``series`` gives views into the log, ``TruthSeries.at`` works in chunks and
-the errors are computed one column at a time; the values are the same bit for bit.
+The step log is on disk in chunks (``StepLog``), truth too (``TruthLog``), and the metrics are
+streamed over both a chunk at a time (``flight_stream``, ``stream_stats``). So what
+``build_result`` allocates stays the same for a flight three times as long. The in-memory path
+(``in_memory=True``: every column loaded, as before issue 14) grows by ~480 bytes a step here.
 """
 
 from __future__ import annotations
@@ -14,28 +14,29 @@ import types
 import numpy as np
 import pytest
 
+import companion.flight_steps as steps_mod
 import companion.truth as truth_mod
+import companion.truth_log as truth_log_mod
 from companion.control_loop import Sample
-from companion.flight_metrics import summarize
 from companion.flight_result import build_result
 from companion.flight_steps import StepLog
 from companion.truth import TruthSeries
+from companion.truth_log import truth_log_from_records
 from companion.types import Reference, State, WrenchCommand
+from mavlink_defs.frames import quat_from_euler
 
-N_STEPS = 120_000        # 240 s at 500 Hz
-DT_US = 2000
+DT_US = 2000      # 500 Hz steps
+N_STEPS = 10_000  # 20 s; the long flight has 3 x as many
 
 
-def _truth(n_steps: int, seed: int = 3) -> TruthSeries:
-    """50 Hz truth over ``n_steps`` 2 ms steps: a smooth wobble, quaternions normalised."""
-    rng = np.random.default_rng(seed)
-    n = n_steps * DT_US // 20_000 + 2
-    t = np.arange(n) * 0.02
-    p = np.stack([np.sin(t), np.cos(0.5 * t), 0.1 * t], axis=1) + 1e-3 * rng.normal(size=(n, 3))
-    q = np.stack([np.ones(n), 0.1 * np.sin(t), 0.1 * np.cos(t), 0.05 * np.sin(2 * t)], axis=1)
-    q /= np.linalg.norm(q, axis=1, keepdims=True)
-    return TruthSeries(t_us=np.arange(n, dtype=np.int64) * 20_000, p=p, v=np.gradient(p, 0.02, axis=0), q=q,
-                       q_dot=np.gradient(q, 0.02, axis=0))
+def _truth_records(n_steps: int):
+    """50 Hz /sitl/truth-like records (NED/FRD) spanning ``n_steps`` steps, one at a time (as read
+    from a recording)."""
+    for k in range(n_steps * DT_US // 20_000 + 2):
+        t = k * 0.02
+        yield (k * 20_000_000, {"p_ned": [np.cos(0.5 * t), np.sin(t), -0.1 * t], "v_ned": [0.0, 1.0, -0.1],
+                                "q": list(quat_from_euler((0.1 * np.sin(t), 0.1 * np.cos(t), 0.05 * t))),
+                                "omega_frd": [0.1, 0.0, 0.05]})
 
 
 def _log(n_steps: int, seed: int = 5, phases: tuple[str, ...] = ("takeoff", "spiral", "land")) -> StepLog:
@@ -49,14 +50,46 @@ def _log(n_steps: int, seed: int = 5, phases: tuple[str, ...] = ("takeoff", "spi
         smp = Sample(t, st, ref, WrenchCommand(thrust=1.0, torque=rng.normal(size=3)),
                      {"euler_d": rng.normal(size=3), "euler_d_filt": rng.normal(size=3)},
                      phases[i * len(phases) // n_steps])
-        log.add(smp, 1e-4)
+        log.add(smp, 1e-4 * rng.random())
     return log
 
 
+_MEASURED: dict = {}
+
+
+def _peak_mb(n_steps: int, in_memory: bool) -> tuple[float, dict]:
+    """(the peak [MB] tracemalloc sees from the first step to the result, the result's JSON
+    without its wall time); measured once per case."""
+    if (n_steps, in_memory) not in _MEASURED:
+        _MEASURED[n_steps, in_memory] = _measure(n_steps, in_memory)
+    return _MEASURED[n_steps, in_memory]
+
+
+def _measure(n_steps: int, in_memory: bool) -> tuple[float, dict]:
+    run = types.SimpleNamespace(payload=None, fly_wall=1.0, fly_sim=1.0, completed=True, t_fc=n_steps * 2e-3)
+    tracemalloc.start()
+    base = tracemalloc.get_traced_memory()[0]
+    log = _log(n_steps)
+    truth = truth_log_from_records(_truth_records(n_steps))
+    res = build_result(("s", "c", "actuator"), run, log, (truth, None), (10.0, 30.0), {}, 1.0, None,
+                       in_memory=in_memory)
+    peak = tracemalloc.get_traced_memory()[1] - base
+    tracemalloc.stop()
+    js = res.to_json()
+    js.pop("wall_s")
+    return peak / 2**20, js
+
+
 def test_truth_at_in_chunks_is_bit_for_bit_the_whole_computation(monkeypatch):
-    tr = _truth(5000)
+    rng = np.random.default_rng(3)
+    n = 5000
+    t = np.arange(n) * 0.02
+    p = np.stack([np.sin(t), np.cos(0.5 * t), 0.1 * t], axis=1) + 1e-3 * rng.normal(size=(n, 3))
+    q = np.stack([np.ones(n), 0.1 * np.sin(t), 0.1 * np.cos(t), 0.05 * np.sin(2 * t)], axis=1)
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    tr = TruthSeries(t_us=np.arange(n, dtype=np.int64) * 20_000, p=p, v=np.gradient(p, 0.02, axis=0), q=q,
+                     q_dot=np.gradient(q, 0.02, axis=0))
     t_us = np.arange(5000, dtype=np.int64) * DT_US + 777
-    t_us[-1] = tr.t_us[-1]
     p1, e1 = tr._at(t_us)                                  # every time at once, as before the chunks
     for chunk in (7, 4096, 1 << 30):                       # chunks that split every boundary, one chunk
         monkeypatch.setattr(truth_mod, "AT_CHUNK", chunk)
@@ -64,40 +97,36 @@ def test_truth_at_in_chunks_is_bit_for_bit_the_whole_computation(monkeypatch):
         assert np.array_equal(p1, p2) and np.array_equal(e1, e2), chunk
 
 
-def test_released_series_is_the_series_and_empties_the_log():
-    log = _log(20_000)
-    a = log.series()
-    st = log.step_times()
-    b = log.series(release=True)
-    for f in ("t", "t_us", "phase", "p_d", "p_est", "euler_est", "euler_cmd", "euler_raw", "u"):
-        x, y = getattr(a, f), getattr(b, f)
-        assert x.dtype == y.dtype and np.array_equal(x, y), f
-    assert st.shape == (20_000,) and len(log) == 20_000 and log._a.size == 0
+@pytest.fixture(autouse=True)
+def _small_chunks(monkeypatch):
+    """Chunks of 4 s of steps and 10 s of truth: both flights span several (as a long flight does
+    the 33 s and 82 s chunks), so the measure shows growth, not the step from one chunk to two."""
+    monkeypatch.setattr(steps_mod, "CHUNK_ROWS", 2000)
+    monkeypatch.setattr(truth_log_mod, "TRUTH_CHUNK_ROWS", 500)
 
 
-@pytest.fixture(scope="module", params=["mission", "whole"])
-def long_flight(request):
-    """A mission (metrics over the spiral: masked rows) or one phase (metrics over every step)."""
-    phases = ("takeoff", "spiral", "land") if request.param == "mission" else ("fly",)
-    return request.param, _log(N_STEPS, phases=phases), _truth(N_STEPS)
+def test_flight_memory_does_not_grow_with_the_flight():
+    # GIVEN a 20 s and a 60 s flight's steps and truth, from the first step to the result
+    short, j_short = _peak_mb(N_STEPS, in_memory=False)
+    long, j_long = _peak_mb(3 * N_STEPS, in_memory=False)
+    print(f"streamed: peak {short:.2f} MB (20 s), {long:.2f} MB (60 s)")
+    # THEN the peak is a few chunks' worth (a step chunk, its fields and error columns, the
+    # accumulators' buffers), the same for both (±1 MB: measured 5.0 and 4.2 MB); the in-memory
+    # path's grows by ~10 MB from one to the other
+    assert long < 10.0 and abs(long - short) < 1.5, (short, long)
+    assert j_long["steps"] == 3 * N_STEPS and j_long["metrics_source"] == "truth"
 
 
-def test_post_flight_metrics_need_little_more_than_the_step_log(long_flight):
-    kind, log, tr = long_flight
-    held = log.nbytes
-    ref = summarize(log.series(), tr, (10.0, 30.0))             # the values to keep (the log stays)
-    run = types.SimpleNamespace(payload=None, fly_wall=1.0, fly_sim=1.0, completed=True, t_fc=240.0)
-    tracemalloc.start()
-    base = tracemalloc.get_traced_memory()[0]
-    res = build_result(("s", "c", "actuator"), run, log, (tr, None), (10.0, 30.0), {}, 1.0, None)
-    peak = tracemalloc.get_traced_memory()[1] - base
-    tracemalloc.stop()
-    # the series are views into the log and the errors come one column at a time: the truth
-    # interpolated at every step, the phase names and column-sized temporaries come on top: 0.81 x
-    # the log's bytes on a mission, 0.70 x in one phase (an (n, 6) error array kept: 0.81 x).
-    # Before: 1.7 x (the log copied into the series, (n, 6) errors), 2.65 x before that (the log
-    # copied whole, truth interpolated for every step at once)
-    print(f"post-flight peak {peak / held:.3f} x the log's {held / 2**20:.1f} MB")
-    assert peak <= (0.85 if kind == "mission" else 0.75) * held, (peak / 2**20, held / 2**20)
-    assert res.metrics == ref.metrics and res.extra["max_position_error_m"] == ref.extra["max_position_error_m"]
-    assert {k: getattr(res, k) for k in ref.contract} == ref.contract
+def test_the_in_memory_path_grows_with_the_flight_and_gives_the_same_result():
+    # the measure above can fail: the whole-array path's peak grows with the flight
+    short, j_mem = _peak_mb(N_STEPS, in_memory=True)
+    long, _ = _peak_mb(3 * N_STEPS, in_memory=True)
+    print(f"in memory: peak {short:.2f} MB (20 s), {long:.2f} MB (60 s)")
+    assert long - short > 6.0, (short, long)
+    assert j_mem == _peak_mb(N_STEPS, in_memory=False)[1]
+
+
+@pytest.mark.parametrize("n", [1, 2, 3])
+def test_a_flight_of_a_few_steps_has_the_in_memory_result(n):
+    _, j = _peak_mb(n, in_memory=False)
+    assert j["steps"] == n and j == _peak_mb(n, in_memory=True)[1]
