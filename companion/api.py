@@ -147,10 +147,12 @@ def _series(log: str, J: NDArray) -> dict[str, NDArray]:
 
 
 def _run(engine: str, scenario, controller, mode, duration, seed, log_path: str):
+    """One flight; no per-step ``Sample`` is kept (the series come from the recording)."""
     if engine == "inprocess":
         from harness.engine import fly_in_process  # the one lazy way into harness (module doc)
 
-        return fly_in_process(scenario, controller, mode, seed=seed, duration=duration, log_path=log_path)
+        return fly_in_process(scenario, controller, mode, seed=seed, duration=duration, log_path=log_path,
+                              keep_samples=False)
     from companion.flight import FlightOptions
     from companion.flight import fly as fly_udp
 
@@ -163,6 +165,7 @@ def _run(engine: str, scenario, controller, mode, duration, seed, log_path: str)
             seed=seed,
             log_path=log_path,
             progress=False,
+            keep_samples=False,
         )
     )
 
@@ -175,6 +178,7 @@ def fly(
     seed: int | None = None,
     engine: str = "inprocess",
     log: str | os.PathLike | None = None,
+    series: bool = True,
 ) -> FlightRun:
     """Fly one lockstep flight and return its metrics and time series.
 
@@ -196,6 +200,11 @@ def fly(
         SITL as a process over loopback UDP, as ``companion fly``. Same seed → same numbers.
     log : path or None
         Keep the MCAP recording here; None: record to a temporary file, deleted after reading.
+    series : bool
+        Return the time series. They are read from the flight's recording once it has landed
+        (memory: the whole series); the flight itself keeps no per-step data in memory. False:
+        ``series`` is {} and, without ``log``, nothing is recorded, so the flight's memory does
+        not grow with its length (issue 14).
 
     Returns
     -------
@@ -215,12 +224,12 @@ def fly(
         raise ValueError(f"unknown engine {engine!r}; use one of {', '.join(ENGINES)}")
     scenario = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
     with tempfile.TemporaryDirectory(prefix="companion-api-") as tmp:
-        path = os.fspath(log) if log is not None else os.path.join(tmp, "flight.mcap")
+        path = os.fspath(log) if log is not None else (os.path.join(tmp, "flight.mcap") if series else "")
         res = _run(engine, scenario, controller, mode, duration, seed, path)
-        series = _series(res.log, true_inertia(scenario)) if res.log else {}
+        arrays = _series(res.log, true_inertia(scenario)) if (series and res.log) else {}
     metrics = res.to_json()
     if log is None:
         metrics["log"] = None  # the temporary recording is gone
     return FlightRun(
-        completed=bool(res.completed), metrics=metrics, series=series, log=None if log is None else res.log
+        completed=bool(res.completed), metrics=metrics, series=arrays, log=None if log is None else res.log
     )

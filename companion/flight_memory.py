@@ -5,7 +5,8 @@
 Runs ``companion fly`` (which starts the bundled SITL) and samples the companion process's
 VmRSS and the SITL's every ``--every`` s from /proc; prints one JSON line: peak and final RSS [MB]
 of each, the companion's VmHWM (its true peak, read until it exits: the post-flight metrics are
-inside), steps flown, and RSS at 25/50/75 % of the wall time (flat memory: these stay close).
+inside), steps flown, and each one's RSS at 25/50/75 % of the wall time (flat memory: these stay
+close). The SITL's samples are those while it ran (the companion stops it before its metrics).
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ import tempfile
 import time
 from pathlib import Path
 
-__all__ = ["main", "rss_mb"]
+__all__ = ["main", "measure", "rss_mb"]
 
 
 def rss_mb(pid: int, field: str = "VmRSS") -> float | None:
@@ -56,6 +57,40 @@ def _sample(proc: subprocess.Popen, every_s: float, hwm: list[float]) -> tuple[l
     return comp, sitl
 
 
+def _quartiles(x: list[float]) -> list[float]:
+    """The samples at 25, 50 and 75 % of the wall time [MB] (flat memory: these stay close)."""
+    return [round(x[int(f * (len(x) - 1))], 1) for f in (0.25, 0.5, 0.75)] if x else []
+
+
+def measure(scenario: str = "paper", duration: float = 600.0, mode: str | None = None, log: str = "none",
+            every: float = 0.1, extra_args: tuple[str, ...] = ()) -> dict:
+    """One ``companion fly`` flight of ``duration`` s of sim time, its memory sampled (module doc);
+    the JSON dict ``main`` prints, or {"error": ...} when the companion exited at once."""
+    with tempfile.TemporaryDirectory(prefix="flight-memory-") as d:
+        out = Path(d) / "r.json"
+        cmd = [sys.executable, "-m", "companion", "fly", "--scenario", scenario, "--duration",
+               str(duration), "--quiet", "--log", log, "--json", str(out), *extra_args]
+        if mode:
+            cmd += ["--mode", mode]
+        t0 = time.monotonic()
+        proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+        hwm: list[float] = []
+        comp, sitl = _sample(proc, every, hwm)
+        err = proc.stderr.read().decode(errors="replace").strip()
+        res = json.loads(out.read_text()) if out.exists() else {}
+    if not comp:
+        return {"error": f"the companion exited at once: {err[-300:]}"}
+    sitl = [x for x in sitl if x > 0.0] or [0.0]         # the samples while the SITL ran
+    return {"scenario": scenario, "duration_s": duration, "steps": res.get("steps"),
+            "completed": res.get("completed"), "wall_s": round(time.monotonic() - t0, 1),
+            "companion_rss_peak_mb": round(max(comp), 1),
+            "companion_vmhwm_mb": round(hwm[0], 1) if hwm else None, "companion_rss_final_mb": round(comp[-1], 1),
+            "companion_rss_quartiles_mb": _quartiles(comp),
+            "sitl_rss_peak_mb": round(max(sitl), 1), "sitl_rss_final_mb": round(sitl[-1], 1),
+            "sitl_rss_quartiles_mb": _quartiles(sitl), "exit": proc.returncode,
+            "error": err.splitlines()[-1] if err else None}
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m companion.flight_memory", description=__doc__.splitlines()[0])
     ap.add_argument("--scenario", default="paper")
@@ -64,30 +99,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--log", default="none", help="recording path, or none")
     ap.add_argument("--every", type=float, default=0.1, help="wall s between RSS samples")
     args = ap.parse_args(argv)
-    with tempfile.TemporaryDirectory(prefix="flight-memory-") as d:
-        out = Path(d) / "r.json"
-        cmd = [sys.executable, "-m", "companion", "fly", "--scenario", args.scenario, "--duration",
-               str(args.duration), "--quiet", "--log", args.log, "--json", str(out)]
-        if args.mode:
-            cmd += ["--mode", args.mode]
-        t0 = time.monotonic()
-        proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-        hwm: list[float] = []
-        comp, sitl = _sample(proc, args.every, hwm)
-        err = proc.stderr.read().decode(errors="replace").strip()
-        res = json.loads(out.read_text()) if out.exists() else {}
-    if not comp:
-        print(f"flight_memory: the companion exited at once: {err[-300:]}", file=sys.stderr)
+    r = measure(args.scenario, args.duration, args.mode, args.log, args.every)
+    if "steps" not in r:
+        print(f"flight_memory: {r['error']}", file=sys.stderr)
         return 1
-    q = [comp[int(f * (len(comp) - 1))] for f in (0.25, 0.5, 0.75)]
-    print(json.dumps({"scenario": args.scenario, "duration_s": args.duration, "steps": res.get("steps"),
-                      "completed": res.get("completed"), "wall_s": round(time.monotonic() - t0, 1),
-                      "companion_rss_peak_mb": round(max(comp), 1),
-                      "companion_vmhwm_mb": round(hwm[0], 1) if hwm else None, "companion_rss_final_mb": round(comp[-1], 1),
-                      "companion_rss_quartiles_mb": [round(x, 1) for x in q],
-                      "sitl_rss_peak_mb": round(max(sitl), 1), "exit": proc.returncode,
-                      "error": err.splitlines()[-1] if err else None}))
-    return 0 if proc.returncode == 0 else 1
+    print(json.dumps(r))
+    return 0 if r["exit"] == 0 else 1
 
 
 if __name__ == "__main__":

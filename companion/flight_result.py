@@ -56,11 +56,13 @@ class FlightResult:
 
 
 def read_truth_for(truth_records, sitl_log: str | None):
-    """(truth or None, note): the in-process SITL's truth records, or the bundled SITL's file,
-    streamed into a ``companion.truth_log.TruthLog`` (on disk: ``TruthSeries.at``'s values)."""
-    from companion.truth_log import read_truth_log, truth_log_from_records
+    """(truth or None, note): the in-process SITL's truth records (or the ``TruthLog`` its tap
+    kept), or the bundled SITL's file, streamed into a ``companion.truth_log.TruthLog`` (on disk:
+    ``TruthSeries.at``'s values)."""
+    from companion.truth_log import TruthLog, read_truth_log, truth_log_from_records
     if truth_records is not None:
-        return truth_log_from_records(truth_records()), None
+        records = truth_records()
+        return (records if isinstance(records, TruthLog) else truth_log_from_records(records)), None
     if sitl_log is None:
         return None, None            # a foreign autopilot (--connect): no truth exists
     try:

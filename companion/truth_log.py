@@ -91,10 +91,11 @@ class TruthLog:
         eu = np.empty((tq.size, 3))
         for lo in range(0, tq.size, AT_CHUNK):
             q = tq[lo:lo + AT_CHUNK]
-            # the rows TruthSeries.at would use for these times (i, i + 1 with i clipped to
-            # [0, n − 2]) and one more, so the local index is clipped only where the global is
+            # the rows TruthSeries.at uses for these times: i and i + 1, i = (rows ≤ t) − 1 clipped
+            # to [0, n − 2]; from the first time's i to the row after the last time's i, so the
+            # index into these rows is clipped only where the global one is (at the last sample)
             a = min(max(self._count_le(int(q.min())) - 1, 0), n - 2)
-            b = min(self._count_le(int(q.max())) + 1, n - 1)
+            b = min(self._count_le(int(q.max())), n - 1)
             p[lo:lo + AT_CHUNK], eu[lo:lo + AT_CHUNK] = self._rows(a, b)._at(q)
         return p, eu
 

@@ -9,8 +9,12 @@ so an in-process run and the same run over UDP in lockstep are identical by cons
 start-up or process wake-ups.
 
 Truth: the runner records ``/sitl/truth`` into ``_TruthTap`` (a recorder that keeps only those
-records, in memory), and ``fly`` computes its truth metrics from them exactly as it does from the
-bundled SITL's recording over UDP, so both engines report identical numbers for the same seed.
+records), and ``fly`` computes its truth metrics from them exactly as it does from the bundled
+SITL's recording over UDP, so both engines report identical numbers for the same seed. With a
+recording (``log_path``) the tap keeps the records (they go into the file at the end); without
+one it keeps only what the metrics read, in a ``companion.truth_log.TruthLog`` on disk, and with
+``keep_samples=False`` no per-step ``Sample`` is kept either: the flight's memory is then flat
+whatever its length (issue 14).
 """
 
 from __future__ import annotations
@@ -32,15 +36,25 @@ class _TruthTap:
     """Stands in for the SITL runner's recorder: keeps ``/sitl/truth`` records, drops the rest.
 
     The runner calls ``json(topic, schema_name, schema, data, log_time_ns)`` for its truth; every
-    other recorder call (transforms, logs, metadata, close) is accepted and ignored.
+    other recorder call (transforms, logs, metadata, close) is accepted and ignored. ``records``:
+    keep the records as they came (a list), else only a ``TruthLog`` of them (on disk).
     """
 
-    def __init__(self) -> None:
-        self.records: list[tuple[int, dict]] = []
+    def __init__(self, records: bool = True) -> None:
+        from companion.truth_log import TruthLog
+        self.records: list[tuple[int, dict]] | None = [] if records else None
+        self._series = None if records else TruthLog()   # not "log": the runner calls recorder.log(...)
 
     def json(self, topic: str, schema_name: str, schema: dict, data: dict, log_time_ns: int) -> None:
         if topic == TRUTH_TOPIC:
-            self.records.append((int(log_time_ns), data))
+            if self.records is not None:
+                self.records.append((int(log_time_ns), data))
+            else:
+                self._series.add(int(log_time_ns), data)
+
+    def truth(self):
+        """What ``FlightOptions.truth`` hands the flight: the records, or their ``TruthLog``."""
+        return self.records if self.records is not None else self._series
 
     def __getattr__(self, name: str):
         return lambda *args, **kwargs: None
@@ -48,8 +62,10 @@ class _TruthTap:
 
 def fly_in_process(scenario: "str | Scenario", controller: str | None = None, mode: str | None = None, *,
                    seed: int | None = None, duration: float | None = None, gains: str | None = None,
-                   log_path: str = ""):
-    """Fly one lockstep flight in this process; returns ``companion.flight.FlightResult``."""
+                   log_path: str = "", keep_samples: bool = True):
+    """Fly one lockstep flight in this process; returns ``companion.flight.FlightResult``.
+
+    ``keep_samples``: keep every step's ``Sample`` in ``result.samples`` (~4 KB a step)."""
     from companion.flight import FlightOptions, fly
     from sitl.link.telemetry import ONBOARD_RATES_HZ
     from sitl.runner import LinkSpec, Runner, RunnerOptions
@@ -61,7 +77,7 @@ def fly_in_process(scenario: "str | Scenario", controller: str | None = None, mo
     # machine must not change a flight): the SITL never free-runs, the companion judges liveness on sim time
     runner = Runner(sc, [LinkSpec(f"mem:{name}:a", "offboard", dict(ONBOARD_RATES_HZ))],
                     RunnerOptions(lockstep=True, seed=seed, spin_s=0.0, lockstep_timeout_s=math.inf))
-    tap = _TruthTap()
+    tap = _TruthTap(records=bool(log_path))
     runner.recorder = tap          # set after construction: no raw-frame tap, truth records only
     steps = runner.steps()
 
@@ -73,7 +89,7 @@ def fly_in_process(scenario: "str | Scenario", controller: str | None = None, mo
                                  connect=f"mem:{name}:b", lockstep=True, seed=seed, log_path=log_path,
                                  progress=False, gains=gains, spin_s=0.0, pump=pump,
                                  clock=lambda: timebase.s_from_us(runner.t_us),
-                                 truth=lambda: tap.records))
+                                 truth=tap.truth, keep_samples=keep_samples))
     finally:
         steps.close()
         runner.close()

@@ -77,3 +77,12 @@ def test_log_is_kept_where_asked(tmp_path):
 def test_bad_engine_is_a_value_error():
     with pytest.raises(ValueError, match="unknown engine"):
         fly(engine="warp")
+
+
+def test_a_flight_without_series_records_nothing_and_has_the_same_metrics(runs):
+    # series=False: no recording, no per-step data kept (flat memory, issue 14); same numbers
+    r = fly(scenario="paper", duration=DURATION, seed=1, engine="inprocess", series=False)
+    assert r.series == {} and r.log is None and r.metrics["log"] is None
+    a = runs["inprocess"].metrics
+    for k in ("metrics_source", "truth", "truth_settled", "estimate", "attitude_raw", "metrics", "steady", "steps"):
+        assert r.metrics[k] == a[k], k

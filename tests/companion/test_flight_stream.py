@@ -40,14 +40,17 @@ def _deviation(t: np.ndarray, kind: str, rng) -> np.ndarray:
         base[t < t[-1] - 1.2] += 0.03
     elif kind == "zero":        # no error at all at the start (overshoot's e[0] == 0 case)
         base[:50] = 0.0
+    elif kind == "hold":        # in the band; out at every 513th step until the 4th: runs of exactly 512
+        base = 0.004 * rng.normal(size=(t.size, 3)).clip(-2, 2)
+        base[[0, 513, 1026, 1539], 0] = 0.05
     return base
 
 
 def _log(n: int, phases: tuple[str, ...], kind: str, truth: TruthSeries, chunk_rows: int | None,
-         seed: int = 5, t_of=lambda t: t) -> StepLog:
+         seed: int = 5, t_of=lambda t: t, dt: float = DT) -> StepLog:
     rng = np.random.default_rng(seed)
-    t = t_of(np.arange(n) * DT)
-    t_us = T0_US + np.round(np.arange(n) * DT * 1e6).astype(np.int64)
+    t = t_of(np.arange(n) * dt)
+    t_us = T0_US + np.round(np.arange(n) * dt * 1e6).astype(np.int64)
     p_true, _ = truth.at(t_us)
     p_d = p_true - _deviation(t, kind, rng)
     log = StepLog("actuator", chunk_rows=chunk_rows)
@@ -112,6 +115,27 @@ def test_streamed_summary_raises_for_a_required_window_it_does_not_cover():
     with pytest.raises(WindowNotCovered) as b:
         summarize_log(log, tr, (1.0, 60.0), require_window=True)
     assert str(a.value) == str(b.value)
+
+
+@pytest.mark.parametrize("n, phases, jitter", [(2500, MISSION, 3e-4), (1001, ("spiral",), 0.0)],
+                         ids=["irregular", "ends-at-2s"])
+def test_streamed_summary_at_awkward_step_times_is_summarize(n, phases, jitter):
+    # step times off the grid (a loaded companion's), or a flight whose last step is at 2.0 s: the
+    # effort's last step (t + Δ) − t is then not Δ (2.0 + 0.002 rounds to the next binade's grid)
+    tr = _truth(n)
+    log = _log(n, phases, "late", tr, 97, t_of=lambda t: t + jitter * np.sin(37.0 * t))
+    _summaries_equal(summarize(log.series(), tr, (0.5, 1.5)), summarize_log(log, tr, (0.5, 1.5)))
+
+
+def test_a_run_of_exactly_the_hold_is_not_settled_as_summarize_says():
+    # GIVEN times on a binary grid (1/512 s) and in-band runs exactly 1 s (512 steps) long between
+    # excursions, then longer ones: t_out == t_start + hold exactly, which is not "settled"
+    n = 4000
+    tr = _truth(n)
+    log = _log(n, ("spiral",), "hold", tr, 97, dt=1.0 / 512)
+    ref = summarize(log.series(), tr, (0.5, 2.0))
+    _summaries_equal(ref, summarize_log(log, tr, (0.5, 2.0)))
+    assert ref.contract["settled_from_s"] == pytest.approx(3 * 513 / 512 + 1 / 512)
 
 
 def test_a_log_whose_time_goes_back_is_summarised_whole():

@@ -3,8 +3,9 @@
 
 Each flight's ``build_result`` runs twice on the same steps: streamed (what ``fly`` returns) and
 ``in_memory=True`` with the truth read as it was (``companion.truth.read_truth`` /
-``truth_from_records``: a ``TruthSeries`` in memory). Chunks of 97 steps and 7 truth rows, so
-every flight spans many of both.
+``truth_from_records``: a ``TruthSeries`` in memory; in process the runner's tap keeps its
+records for it). Chunks of 97 steps and 7 truth rows, so every flight spans many of both.
+``test_engines`` checks that the tap's own ``TruthLog`` (no records kept) gives the UDP numbers.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ import companion.flight_steps as steps_mod
 import companion.truth_log as truth_log_mod
 from companion.flight import FlightOptions, fly
 from companion.truth import read_truth, truth_from_records
+import harness.engine as engine_mod
 from harness.engine import fly_in_process
 from tests.exact import assert_same
 
@@ -25,6 +27,10 @@ pytestmark = pytest.mark.integration
 @pytest.fixture
 def both_paths(monkeypatch):
     """Patches ``fly`` to compute each result both ways; returns {"old", "new", "steps"}."""
+    class RecordsTap(engine_mod._TruthTap):      # in process: keep the records, for truth_from_records
+        def __init__(self, records: bool = True) -> None:
+            super().__init__(records=True)
+    monkeypatch.setattr(engine_mod, "_TruthTap", RecordsTap)
     monkeypatch.setattr(steps_mod, "CHUNK_ROWS", 97)
     monkeypatch.setattr(truth_log_mod, "TRUTH_CHUNK_ROWS", 7)
     build, read_for = flight_mod.build_result, flight_mod.read_truth_for
