@@ -91,8 +91,11 @@ class ChunkFile:
         if not 0 <= k < self._done:
             raise IndexError(f"chunk {k} of {self.n_chunks}")
         n = self.chunk_rows
-        raw = os.pread(self._f.fileno(), (c1 - c0) * n * 8, (k * self.ncol + c0) * n * 8)
-        return np.frombuffer(bytearray(raw), dtype=np.float64).reshape(c1 - c0, n)
+        out = np.empty((c1 - c0, n))
+        got = os.preadv(self._f.fileno(), [memoryview(out).cast("B")], (k * self.ncol + c0) * n * 8)
+        if got != out.nbytes:
+            raise OSError(f"the step log's chunk {k} was cut short ({got} of {out.nbytes} bytes)")
+        return out
 
     def chunks(self, c0: int = 0, c1: int | None = None) -> Iterator[np.ndarray]:
         """``read(k, c0, c1)`` for every chunk, in order."""
