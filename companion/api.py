@@ -201,10 +201,8 @@ def fly(
     log : path or None
         Keep the MCAP recording here; None: record to a temporary file, deleted after reading.
     series : bool
-        Return the time series. They are read from the flight's recording once it has landed
-        (memory: the whole series); the flight itself keeps no per-step data in memory. False:
-        ``series`` is {} and, without ``log``, nothing is recorded, so the flight's memory does
-        not grow with its length (issue 14).
+        Read the series from the recording after the flight; False: {} and (without ``log``) no
+        recording, so memory does not grow with the flight (issue 14; docs/API.md).
 
     Returns
     -------
@@ -230,6 +228,5 @@ def fly(
     metrics = res.to_json()
     if log is None:
         metrics["log"] = None  # the temporary recording is gone
-    return FlightRun(
-        completed=bool(res.completed), metrics=metrics, series=arrays, log=None if log is None else res.log
-    )
+    return FlightRun(completed=bool(res.completed), metrics=metrics, series=arrays,
+                     log=None if log is None else res.log)
