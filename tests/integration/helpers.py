@@ -71,8 +71,10 @@ class SitlProcess(LinkWaits):
     def recv(self, timeout: float = 0.1, early: bool = False):
         """Messages that arrived within ``timeout`` s (latest of each type kept in ``latest``).
 
-        ``early``: return as soon as something arrived and the socket is drained."""
-        out = []
+        ``early``: return as soon as something arrived and the socket is drained. Messages a
+        ``wait_for`` kept (after its match) come first, so a test mixing the two never reads a stale
+        message after a newer one."""
+        out, self.backlog = self.backlog, []
         deadline = time.monotonic() + timeout
         while True:
             m = self.client.recv_msg()
@@ -91,8 +93,7 @@ class SitlProcess(LinkWaits):
         Messages after the match in the same batch are kept for the next call."""
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
-            batch = self.backlog + self.recv(0.05)
-            self.backlog = []
+            batch = self.recv(0.05)          # the backlog first
             for i, m in enumerate(batch):
                 if pred(m):
                     self.backlog = batch[i + 1:]
