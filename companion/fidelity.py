@@ -315,7 +315,8 @@ def _peer_sides(args, scenario: str, work: Path) -> list[dict]:
     from companion.fidelity_data import load_side, save_side
     if args.peer != "px4":
         sides = [load_side(r) for r in (args.reference or REFERENCES)]
-        flown = {s["meta"].get("gains") or _scenario_gains(scenario) for s in sides}   # older files: the scenario's
+        default = _scenario_gains(scenario)
+        flown = {s["meta"].get("gains") or default for s in sides}   # older files: the scenario's
         if flown != {args.gains}:
             raise CompanionError(f"the reference was flown with gains {', '.join(sorted(flown))}, not {args.gains}: "
                                  "fly PX4 live (--peer px4) with these gains")

@@ -211,10 +211,7 @@ def fly(opts: FlightOptions) -> FlightResult:
                                 scenario.vehicle)
     if live is not None and recording.rec is not None:
         recording.rec.add_listener(live.listener)
-    # the step log's rows are reserved, not resident until written: reserve generously (take-off and
-    # landing come on top of the run's duration)
-    run_s = opts.duration if opts.duration is not None else scenario.run.duration_s
-    steps = StepLog(loop.mode, expected_steps=int(loop.rate_hz * (1.2 * run_s + 60.0)))
+    steps = StepLog(loop.mode)           # rows go to an anonymous file a chunk at a time: no reserve
     samples: list | None = [] if opts.keep_samples else None
     links = run = None
     flown = False

@@ -50,11 +50,9 @@ class StepLog:
     """The metrics columns of every controller step of one flight.
 
     ``chunk_rows``: rows per chunk (the memory the log holds: 184 bytes a row); ``dir``: the
-    directory of its anonymous file (the system's temporary directory by default).
-    ``expected_steps`` is accepted for callers that still pass it (a file needs no reserve)."""
+    directory of its anonymous file (the system's temporary directory by default)."""
 
-    def __init__(self, mode: str, expected_steps: int = 0, chunk_rows: int | None = None,
-                 dir: str | None = None) -> None:
+    def __init__(self, mode: str, chunk_rows: int | None = None, dir: str | None = None) -> None:
         self.mode = mode
         self._f = ChunkFile(_NCOL, CHUNK_ROWS if chunk_rows is None else chunk_rows, dir)
         self._phases: dict[str, int] = {}
